@@ -328,3 +328,27 @@ fn srks_recycles_after_a_long_first_solve() {
     let later = s.total_iterations - s.first_system_iterations;
     assert!(later < s.first_system_iterations, "{s:?}");
 }
+
+/// With a weak preconditioner the first solve is long and its Ritz set holds a ghost
+/// pair that still factors (relative pivot ~1e-14); kept, it made CG diverge on the next
+/// system. Both SRKS variants must follow `direct` step by step.
+#[test]
+fn srks_with_a_weak_preconditioner_follows_direct() {
+    let config = small_p0(16, 30);
+    let reference = tmp("weak-direct.h5");
+    run_with(&config, "direct", &reference);
+    let (_, _, ref_steps, _) = read_results(&reference).unwrap();
+    for solver in ["srks", "srks-explicit", "srks-adaptive"] {
+        let out = tmp(&format!("weak-{solver}.h5"));
+        let mut options = RunOptions::new(solver.parse().unwrap(), out.clone());
+        options.xi = Some(1e-3);
+        let s = run(&config, &options).unwrap();
+        assert!(s.max_rel_residual <= 1e-8, "{solver}: {s:?}");
+        assert!(s.ritz_vectors > 0, "{solver}: {s:?}");
+        let (_, _, steps, _) = read_results(&out).unwrap();
+        let bonds = |v: &[crack_driver::results::StepRecord]| {
+            v.iter().map(|s| s.broken_bond).collect::<Vec<_>>()
+        };
+        assert_eq!(bonds(&steps), bonds(&ref_steps), "{solver}");
+    }
+}

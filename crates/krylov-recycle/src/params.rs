@@ -20,7 +20,8 @@ pub enum Strategy {
     Direct,
     /// Sparse Cholesky of the first matrix, then each explicit change absorbed by a sparse
     /// rank-k up/downdate of the factor ([`crate::updown`]); refactorises only when no
-    /// change is given or an update fails (Davis & Hager 1999).
+    /// change is given, an update fails, or a change has so many blocks that absorbing
+    /// them is expected to cost more than a factorisation (Davis & Hager 1999).
     DirectUpdate,
     /// [`Strategy::SrksExplicit`] that keeps recycling along the sequence
     /// ([`crate::adaptive`]): Ritz vectors of later systems are appended to the recycled

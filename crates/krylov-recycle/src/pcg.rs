@@ -189,10 +189,13 @@ fn cg_loop(
     }
     let reortho = hooks.reortho.is_some();
     m.apply(r, z);
+    // (g, M⁻¹g) before the correction: it equals (g, P M⁻¹g) in exact arithmetic
+    // (Cᵀg = 0) but stays positive when rounding lets g drift out of C's K-complement
+    // (Saad et al. 2000, Algorithm 3.6).
+    let mut rz = exec.dot(r, z);
     if let Some(c) = hooks.correction.as_mut() {
         c.correct(exec, r, z);
     }
-    let mut rz = exec.dot(r, z);
     if !reortho && !positive(rz) {
         return Err(SolveError::Breakdown {
             iteration: 0,
@@ -240,10 +243,10 @@ fn cg_loop(
             return Ok(());
         }
         m.apply(r, z);
+        let rz_new = exec.dot(r, z);
         if let Some(c) = hooks.correction.as_mut() {
             c.correct(exec, r, z);
         }
-        let rz_new = exec.dot(r, z);
         if reortho {
             w.copy_from_slice(z);
             if let Some(d) = hooks.reortho.as_ref() {

@@ -287,7 +287,9 @@ impl SequenceSolver {
     }
 
     /// [`Strategy::DirectUpdate`]: the factor follows the explicit changes; a missing
-    /// change, a failed update or a residual above `tol` triggers a refactorisation of `k`.
+    /// change, a failed update, a change expected to cost more than a refactorisation
+    /// ([`refactor_is_cheaper`]) or a residual above `tol` triggers a refactorisation of
+    /// `k`.
     fn solve_direct_update(
         &mut self,
         k: &CsrMatrix,
@@ -297,7 +299,9 @@ impl SequenceSolver {
     ) -> Result<SolveInfo, SolveError> {
         let mut info = SolveInfo::default();
         let fresh = match (self.updatable.as_mut(), change) {
-            (Some(c), Some(changes)) if c.n() == k.nrows && self.systems > 0 => {
+            (Some(c), Some(changes))
+                if c.n() == k.nrows && self.systems > 0 && !refactor_is_cheaper(c, changes) =>
+            {
                 let t = Instant::now();
                 let mut failed = false;
                 for b in changes {
@@ -619,6 +623,21 @@ fn residual(exec: &Exec, k: &CsrMatrix, f: &[f64], u: &[f64], t: &mut [f64]) {
     for (ti, fi) in t.iter_mut().zip(f) {
         *ti = fi - *ti;
     }
+}
+
+/// Whether absorbing `changes` one by one is expected to take longer than the last
+/// numeric factorisation: each block costs about the mean of the updates absorbed so
+/// far (before any, 1/64 of a factorisation, the ratio measured on a 240k-dof lattice).
+/// A fragment pinned in one step brings one block per dof (tens of thousands when half
+/// a specimen is cut free), where a single refactorisation is far cheaper.
+fn refactor_is_cheaper(c: &UpdatableCholesky, changes: &[SymBlock]) -> bool {
+    let st = c.stats();
+    let per_update = if st.updates_since_refactor > 0 {
+        st.update_seconds_since_refactor / st.updates_since_refactor as f64
+    } else {
+        st.numeric_seconds / 64.0
+    };
+    changes.len() as f64 * per_update > st.numeric_seconds
 }
 
 fn updown_error(e: UpdownError) -> SolveError {

@@ -33,7 +33,10 @@
 //!   (`SolveInfo::recomputed_projector`); if even that fails the system is solved
 //!   without recycling.
 //! - `g` stays orthogonal to `C` in exact arithmetic (`Cᵀ g_0 = 0`, `CᵀKP = 0`), so
-//!   `(g, P M⁻¹ g) = (g, M⁻¹ g) > 0` and the usual CG β applies.
+//!   `(g, P M⁻¹ g) = (g, M⁻¹ g)` and the usual CG β applies. The solver uses the right
+//!   side, which stays positive when rounding lets `Cᵀg` drift from zero (an ill-
+//!   conditioned `C` with a weak preconditioner): the left side then turns negative and
+//!   used to be reported as a breakdown of an SPD system.
 //!
 //! # References
 //! - Y. Saad, M. Yeung, J. Erhel, F. Guyomarc'h, "A deflated version of the conjugate
@@ -203,14 +206,16 @@ impl Projector {
         true
     }
 
-    /// Cholesky of `CᵀKC`; false when not numerically SPD.
+    /// Cholesky of `CᵀKC` after dropping K-dependent vectors; false when not numerically
+    /// SPD. A nearly dependent pair factors without error but with a pivot of relative
+    /// size ~1e-14, and `(CᵀKC)⁻¹` then amplifies rounding until CG diverges, so the
+    /// check runs every time, not only when the factorisation fails.
     pub fn factor(&mut self) -> bool {
+        if self.r > 0 {
+            self.drop_dependent(DEPENDENCE_TOLERANCE);
+        }
         self.chol.copy_from_slice(&self.ckc);
         self.usable = dense_cholesky(&mut self.chol, self.r);
-        if !self.usable && self.r > 0 && self.drop_dependent(DEPENDENCE_TOLERANCE) {
-            self.chol.copy_from_slice(&self.ckc);
-            self.usable = dense_cholesky(&mut self.chol, self.r);
-        }
         self.usable
     }
 
@@ -373,5 +378,72 @@ pub(crate) fn dense_cholesky_solve(l: &[f64], r: usize, b: &mut [f64]) {
             s -= l[k * r + i] * b[k];
         }
         b[i] = s / l[i * r + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 1D Laplacian plus identity: SPD, tridiagonal.
+    fn laplacian(n: usize) -> CsrMatrix {
+        let mut t = Vec::new();
+        for i in 0..n {
+            t.push((i, i, 3.0));
+            if i + 1 < n {
+                t.push((i, i + 1, -1.0));
+                t.push((i + 1, i, -1.0));
+            }
+        }
+        CsrMatrix::from_triplets(n, n, &t)
+    }
+
+    fn rows(n: usize, scales: &[f64]) -> Vec<f64> {
+        let mut c = Vec::new();
+        for (j, s) in scales.iter().enumerate() {
+            c.extend((0..n).map(|i| s * ((i * (j % 2 + 1)) as f64 * 0.3).sin()));
+        }
+        c
+    }
+
+    #[test]
+    fn a_near_duplicate_vector_is_dropped_before_factoring() {
+        let n = 50;
+        let k = laplacian(n);
+        let exec = Exec::seq();
+        // Rows 0 and 2 coincide to 1e-7: CᵀKC still factors, with a pivot ~1e-14 of its
+        // diagonal entry (what a ghost Ritz pair of a long Lanczos run looks like).
+        let mut c = rows(n, &[1.0, 1.0, 1.0]);
+        for i in 0..n {
+            c[2 * n + i] = c[i] + 1e-7 * (i as f64).cos();
+        }
+        let mut plain = Projector::from_rows(n, c.clone(), vec![1.0; 3]);
+        plain.recompute(&exec, &k);
+        let mut l = plain.ckc.clone();
+        assert!(dense_cholesky(&mut l, 3), "the set must be factorable as it is");
+        let mut p = Projector::from_rows(n, c, vec![1.0; 3]);
+        p.recompute(&exec, &k);
+        assert!(p.factor());
+        assert_eq!(p.r, 2);
+        // The kept projector is exact: P z is K-orthogonal to both kept vectors.
+        let mut z: Vec<f64> = (0..n).map(|i| (i as f64).sqrt()).collect();
+        p.correct(&exec, &[], &mut z);
+        let mut kz = vec![0.0; n];
+        k.spmv(&z, &mut kz);
+        for j in 0..p.r {
+            let cj = &p.c[j * n..(j + 1) * n];
+            let d: f64 = cj.iter().zip(&kz).map(|(a, b)| a * b).sum();
+            assert!(d.abs() < 1e-12, "row {j}: cᵀK P z = {d}");
+        }
+    }
+
+    #[test]
+    fn independent_vectors_are_all_kept() {
+        let n = 50;
+        let k = laplacian(n);
+        let mut p = Projector::from_rows(n, rows(n, &[1.0, 2.0]), vec![1.0; 2]);
+        p.recompute(&Exec::seq(), &k);
+        assert!(p.factor());
+        assert_eq!(p.r, 2);
     }
 }

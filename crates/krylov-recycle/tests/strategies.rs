@@ -4,7 +4,7 @@ mod common;
 use common::*;
 use krylov_recycle::pcg::{CgWorkspace, pcg};
 use krylov_recycle::{
-    CsrMatrix, IdentityPrecond, Params, SequenceSolver, SolveError, StopRule, Strategy,
+    CsrMatrix, IdentityPrecond, Params, SequenceSolver, SolveError, StopRule, Strategy, SymBlock,
 };
 
 const ALL: [Strategy; 6] = [
@@ -341,4 +341,40 @@ fn explicit_refresh_and_missing_change_recompute() {
         flags,
         [false, false, false, true, false, true, false, false]
     );
+}
+
+/// One step pinning a whole region (one diagonal block per dof, as a lattice run does
+/// for a fragment cut free) is refactorised rather than absorbed block by block; a single
+/// edge removal is absorbed. Both solutions match a dense solve.
+#[test]
+fn direct_update_refactors_when_a_change_has_many_blocks() {
+    let (mut k, edges) = lattice(30, 30, 1, 5);
+    let n = k.nrows;
+    let f = random_vec(n, 6);
+    let mut s = SequenceSolver::new(Params {
+        strategy: Strategy::DirectUpdate,
+        ..Params::default()
+    });
+    let mut u = vec![0.0; n];
+    s.solve(&k, &f, None, &mut u).unwrap();
+
+    let b = break_edge(edges[100]);
+    k.add_sym_block(&b).unwrap();
+    let info = s.solve(&k, &f, Some(&[b]), &mut u).unwrap();
+    assert!(!info.recomputed_projector, "one edge must be absorbed");
+    assert!(rel_err(&u, &dense_solve(&k, &f)) < 1e-8);
+
+    let pins: Vec<SymBlock> = (n / 2..n)
+        .map(|d| SymBlock::new(vec![d as u32], vec![2.0]))
+        .collect();
+    for p in &pins {
+        k.add_sym_block(p).unwrap();
+    }
+    let info = s.solve(&k, &f, Some(&pins), &mut u).unwrap();
+    assert!(
+        info.recomputed_projector,
+        "{} blocks must refactor",
+        pins.len()
+    );
+    assert!(rel_err(&u, &dense_solve(&k, &f)) < 1e-8);
 }
