@@ -60,7 +60,7 @@ const DELTA_SWEEP: [&str; 7] = ["1e-4", "1e-5", "1e-6", "1e-7", "1e-8", "1e-10",
 const FINE_INCREMENT: &str = "0.02";
 const COARSE_INCREMENT: &str = "0.5";
 
-/// The notch-free double-cantilever specimen of Figs 2–3.
+/// The notched double-cantilever specimen of Figs 2–3.
 const NOTCHED: &str = "data/configs/notched.toml";
 
 /// STREAM triad bandwidth of this machine, measured once by hand (not by this task).
@@ -669,15 +669,22 @@ impl Repro {
     fn fig2_3(&self) -> String {
         let mut s = String::from("## Figs 2–3: elastic prediction against monotonic loading\n\n");
         s.push_str(
-            "The paper uses a notched DCB specimen. Our configuration files have no notch \
-             (no option removes bonds before the run, see `Selection` and `LoadingConfig` in \
-             `crates/crack-driver/src/config.rs`), so `data/configs/notched.toml` is a \
-             notch-free double cantilever: a 2:1 plate whose left face is opened at mid-height \
-             by two small groups of particles pulled apart (u_y = +1 and −1), its right end \
-             pinned at mid-height. The loading points play the notch's role: the crack starts \
-             between them and runs to the right; with no notch to guide it, it kinks towards \
-             the nearer free edge. The bonds of the prescribed particles themselves may not \
-             break (`protect_radius = 0.75`), or a load group is punched out first. The solver does not change the physics \
+            "The paper uses a notched DCB specimen, and so does `data/configs/notched.toml`: a \
+             2:1 plate with a straight notch from the left face at mid-height, a quarter of the \
+             length deep (`[[notch]]`: every bond whose nucleus-to-nucleus segment the notch \
+             crosses is removed before the run). The two arms are pulled apart at their left \
+             ends by two groups of five particles (u_y = +1 on the upper arm, −1 on the lower \
+             one) and the right end is pinned at mid-height. Bonds within 1.5 h of a \
+             prescribed particle may not break (`protect_radius = 1.5`); with 0.75 h, bonds next \
+             to the load groups break too, a second damage zone beside the notch crack. The crack \
+             starts at the notch tip but does not stay on the mid-plane: a DCB crack with \
+             nothing to guide it is directionally unstable (laboratory specimens have side \
+             grooves for this), and in these small lattices it turns into one arm and cuts it \
+             through, which ends the run (\"the loaded set is cut from the supports\"). With \
+             seed 1 the elastic-prediction crack runs a few cells along the mid-plane before \
+             turning at 64×32 and turns at once at the quick size 40×20. In the crack pictures \
+             the notch is the gap in the lattice at mid-height on the left (its bonds are not \
+             drawn). The solver does not change the physics \
              (the crack path is solver-independent, a tested property), so each curve uses \
              another one only so that `crack plot`, which labels curves by solver, tells them \
              apart: **direct-update = elastic prediction**, **direct = monotonic, increment \
@@ -758,9 +765,13 @@ impl Repro {
         s.push_str(
             "\nWhat to look for (paper): the elastic prediction follows the snap-back (force \
              and displacement both fall after the peak); the fine monotonic curve stays close \
-             to it up to the peak and then drops at fixed displacement; the coarse one breaks \
-             many bonds per system and may give an unphysical crack pattern. Where we differ: \
-             no notch (see above), our own material (difference 2).\n",
+             to it up to the peak and then drops at fixed displacement; the coarse one \
+             overshoots the peak, breaks many bonds per system and may give an unphysical crack \
+             pattern (the paper's Fig 3 shows two cracks where the elastic prediction has one). \
+             With seed 1, the coarse run at 64×32 branches at the notch tip and cuts the other \
+             arm than the elastic prediction; at the quick size it follows nearly the same path. \
+             Where we differ: a specimen small enough for its crack to turn into an arm (see \
+             above), our own material (difference 2).\n",
         );
         s
     }

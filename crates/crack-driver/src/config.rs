@@ -6,6 +6,11 @@
 //! Any other box problem is a TOML file of the same shape (`crack run --config F.toml`);
 //! `crack config --problem p0` prints a complete example.
 //!
+//! A configuration may add straight pre-cuts, `[[notch]]` tables with `from = [x, y]` and
+//! `to = [x, y]` (2D only; see [`NotchConfig`]): every bond whose nucleus-to-nucleus
+//! segment a notch crosses is left out of the lattice before the run, so the cut is a slit
+//! of one bond's width whatever the mesh. `data/configs/notched.toml` is an example.
+//!
 //! # Commentary
 //! The paper gives neither the beam material nor the breaking thresholds. Our defaults
 //! use a normalised beam modulus (E_b = 1) and thresholds for which strain dominates the
@@ -26,6 +31,9 @@ pub struct RunConfig {
     pub boundary: Vec<BoundaryCondition>,
     #[serde(default)]
     pub loading: LoadingConfig,
+    /// Straight pre-cuts whose bonds are removed before the run (none by default).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notch: Vec<NotchConfig>,
 }
 
 /// The box lattice (see `lattice_mesh::BoxSpec`).
@@ -89,6 +97,58 @@ pub struct BoundaryCondition {
     pub dofs: Vec<String>,
     #[serde(default)]
     pub value: f64,
+}
+
+/// A straight notch (pre-cut) from `from` to `to`, in the box's coordinates (2D only).
+///
+/// A bond is cut when its two nuclei lie strictly on opposite sides of the notch's line
+/// and the notch segment, end points included, meets the segment between them: the notch
+/// separates the two nuclei. A nucleus exactly on the notch's line keeps all its bonds, so
+/// a notch along a row of a regular grid cuts nothing rather than everything.
+///
+/// # Example
+///
+/// ```
+/// use crack_driver::config::NotchConfig;
+///
+/// // A vertical cut at x = 2 from the bottom face up to y = 1.5.
+/// let notch = NotchConfig { from: vec![2.0, 0.0], to: vec![2.0, 1.5] };
+/// assert!(notch.cuts([1.5, 0.5, 0.0], [2.5, 0.5, 0.0]));
+/// assert!(!notch.cuts([1.5, 2.5, 0.0], [2.5, 2.5, 0.0])); // above the tip
+/// assert!(!notch.cuts([1.5, 0.5, 0.0], [1.5, 1.5, 0.0])); // parallel, same side
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NotchConfig {
+    /// One end, `[x, y]`.
+    pub from: Vec<f64>,
+    /// The other end, `[x, y]`.
+    pub to: Vec<f64>,
+}
+
+impl NotchConfig {
+    /// Whether the notch cuts the bond between nuclei `a` and `b` (x and y are used).
+    ///
+    /// # Panics
+    /// If `from` or `to` has fewer than two coordinates (a validated configuration has
+    /// exactly two).
+    #[track_caller]
+    pub fn cuts(&self, a: [f64; 3], b: [f64; 3]) -> bool {
+        assert!(
+            self.from.len() >= 2 && self.to.len() >= 2,
+            "notch end points need two coordinates"
+        );
+        let (p, q) = ([self.from[0], self.from[1]], [self.to[0], self.to[1]]);
+        let (a, b) = ([a[0], a[1]], [b[0], b[1]]);
+        // orient(u, v, w) > 0 when w lies left of the directed line u → v.
+        let orient = |u: [f64; 2], v: [f64; 2], w: [f64; 2]| {
+            (v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0])
+        };
+        let (sa, sb) = (orient(p, q, a), orient(p, q, b));
+        let separated = (sa > 0.0 && sb < 0.0) || (sa < 0.0 && sb > 0.0);
+        // With a and b strictly on either side, p and q cannot both lie on line ab.
+        separated && orient(a, b, p) * orient(a, b, q) <= 0.0
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -222,6 +282,7 @@ impl RunConfig {
                     bc(face("ymax"), &["uy"], 1.0),
                 ],
                 loading: LoadingConfig::default(),
+                notch: Vec::new(),
             },
             "pa" => {
                 let (nx, ny) = (800u32, 100u32);
@@ -250,6 +311,7 @@ impl RunConfig {
                         protect_radius: 4.0,
                         ..LoadingConfig::default()
                     },
+                    notch: Vec::new(),
                 }
             }
             "pb" => RunConfig {
@@ -285,6 +347,7 @@ impl RunConfig {
                     bc(face("zmax"), &["uz"], 1.0),
                 ],
                 loading: LoadingConfig::default(),
+                notch: Vec::new(),
             },
             other => return Err(ConfigError::UnknownProblem(other.to_string())),
         };
@@ -405,6 +468,7 @@ impl RunConfig {
                 }
             }
         }
+        self.validate_notches()?;
         let l = &self.loading;
         if !(0.0..1.0).contains(&l.force_drop) {
             return bad(format!(
@@ -430,8 +494,59 @@ impl RunConfig {
         Ok(())
     }
 
-    /// Resizes the box to `cells`, moving the points of `Nearest` selections with it so a
-    /// reduced problem keeps the same shape of boundary conditions.
+    /// Notches: 2D only, two finite coordinates per end, inside the box (closed, with a
+    /// rounding slack of 1e-9 of the box size so that points moved by [`Self::scale_cells`]
+    /// onto a face stay valid), and of positive length.
+    fn validate_notches(&self) -> Result<(), ConfigError> {
+        let p = &self.problem;
+        let bad = |m: String| Err(ConfigError::Invalid(m));
+        for (k, n) in self.notch.iter().enumerate() {
+            if p.dim != 2 {
+                return bad(format!(
+                    "notch[{k}]: notches are supported in 2D only (problem.dim = {})",
+                    p.dim
+                ));
+            }
+            let extent: Vec<f64> = p.cells.iter().map(|&c| c as f64 * p.h).collect();
+            for (name, point) in [("from", &n.from), ("to", &n.to)] {
+                if point.len() != p.dim || point.iter().any(|x| !x.is_finite()) {
+                    return bad(format!(
+                        "notch[{k}].{name} = {point:?} must have {} finite coordinates",
+                        p.dim
+                    ));
+                }
+                let slack = 1e-9 * extent.iter().fold(0.0f64, |m, &e| m.max(e));
+                if point
+                    .iter()
+                    .zip(&extent)
+                    .any(|(&x, &e)| x < -slack || x > e + slack)
+                {
+                    return bad(format!(
+                        "notch[{k}].{name} = {point:?} lies outside the box [0, {}] × [0, {}]",
+                        extent[0], extent[1]
+                    ));
+                }
+            }
+            let length = n
+                .from
+                .iter()
+                .zip(&n.to)
+                .map(|(a, b)| (b - a).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if length <= 1e-9 * p.h {
+                return bad(format!(
+                    "notch[{k}]: from = to = {:?}, the notch has no length",
+                    n.from
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Resizes the box to `cells`, moving the points of `Nearest` selections and the notch
+    /// ends with it so a reduced problem keeps the same shape of boundary conditions and
+    /// notches.
     ///
     /// # Errors
     /// Wrong number of entries or a zero entry.
@@ -447,6 +562,13 @@ impl RunConfig {
             .collect();
         for b in &mut self.boundary {
             if let Selection::Nearest { point, .. } = &mut b.select {
+                for d in 0..dim.min(point.len()) {
+                    point[d] *= ratio[d];
+                }
+            }
+        }
+        for n in &mut self.notch {
+            for point in [&mut n.from, &mut n.to] {
                 for d in 0..dim.min(point.len()) {
                     point[d] *= ratio[d];
                 }

@@ -2,7 +2,10 @@
 //! free-dof stiffness `K^0` with the unit elastic load (paper 2.2.2, step 1).
 //!
 //! Everything a run derives from the configuration alone lives here, so that a resumed
-//! run rebuilds exactly the same state.
+//! run rebuilds exactly the same state. That includes the notches: their bonds are taken
+//! out of the lattice before the beam model is built, so they are in no stiffness, never
+//! break and are absent from the result file's `/mesh/bonds` (the notch ends stay in its
+//! `config` attribute).
 
 use std::time::Instant;
 
@@ -10,14 +13,17 @@ use beam_fem::{
     BeamModel, BreakingCriterion, CriterionMode, DofMap, Material, PaperCriterion, Prescribed,
 };
 use krylov_recycle::{CsrMatrix, SymBlock};
-use lattice_mesh::{BoxSpec, Lattice};
+use lattice_mesh::{Bond, BoxSpec, Lattice};
 
 use crate::config::{RunConfig, Selection, dof_index, face_from_name};
 
 /// The problem ready to be solved.
 pub struct Problem {
     pub config: RunConfig,
+    /// The generated lattice without the bonds the notches cut.
     pub lattice: Lattice,
+    /// The bonds the notches cut, as generated (particle indices of `lattice`).
+    pub notch_bonds: Vec<Bond>,
     pub model: BeamModel,
     pub material: Material,
     pub dofmap: DofMap,
@@ -51,8 +57,8 @@ impl Problem {
     /// Generates the lattice and the beam model of `config`.
     ///
     /// # Errors
-    /// Invalid mesh or material, a selection that matches no particle, conflicting
-    /// prescriptions.
+    /// Invalid mesh or material, notches that cut the lattice in pieces, a selection that
+    /// matches no particle, conflicting prescriptions.
     pub fn build(config: &RunConfig) -> anyhow::Result<Self> {
         config.validate()?;
         let p = &config.problem;
@@ -66,7 +72,8 @@ impl Problem {
             seed: p.seed,
         };
         let t = Instant::now();
-        let lattice = lattice_mesh::generate(&spec)?;
+        let mut lattice = lattice_mesh::generate(&spec)?;
+        let notch_bonds = cut_notches(&mut lattice, config)?;
         let mesh_s = t.elapsed().as_secs_f64();
 
         let material = material_of(config)?;
@@ -102,6 +109,7 @@ impl Problem {
         Ok(Self {
             config: config.clone(),
             lattice,
+            notch_bonds,
             model,
             material,
             dofmap,
@@ -298,6 +306,41 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> anyhow::Result<Vec<Pr
         a.particle == b.particle && a.local_dof == b.local_dof && a.value == b.value
     });
     Ok(out)
+}
+
+/// Removes the bonds the notches of `config` cut from `lattice` and returns them.
+///
+/// A notch that cuts a part of the specimen off is an error rather than a fragment: the
+/// part would make `K^0` singular before the first solve, where the run's fragment
+/// handling (which acts on broken bonds) does not reach.
+fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> anyhow::Result<Vec<Bond>> {
+    if config.notch.is_empty() {
+        return Ok(Vec::new());
+    }
+    let nuclei = &lattice.nuclei;
+    let (cut, kept): (Vec<Bond>, Vec<Bond>) = lattice.bonds.iter().partition(|b| {
+        let (a, c) = (nuclei[b.i as usize], nuclei[b.j as usize]);
+        config.notch.iter().any(|n| n.cuts(a, c))
+    });
+    lattice.bonds = kept;
+    let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
+    let conn =
+        crate::connectivity::Connectivity::new(lattice.len(), &pairs, &vec![true; pairs.len()]);
+    if conn.labels() > 1 {
+        let mut sizes = vec![0usize; conn.labels() as usize];
+        for p in 0..lattice.len() as u32 {
+            sizes[conn.label(p) as usize] += 1;
+        }
+        sizes.sort_unstable_by(|a, b| b.cmp(a));
+        anyhow::bail!(
+            "notch: the notches cut the lattice into {} pieces of {:?} particles; a notch \
+             must leave the specimen in one piece",
+            sizes.len(),
+            sizes
+        );
+    }
+    tracing::info!(bonds = cut.len(), "notch bonds removed");
+    Ok(cut)
 }
 
 /// Bonds whose facet centroid is within `radius` of a constrained particle cannot break.

@@ -11,6 +11,11 @@
 //! | `cracks.vtu`       | facet corners            | a facet per broken bond  | cell: `bond`, `break_step`, `facet_measure` |
 //! | `crack.pvd`        | —                        | —                        | time series of `cracks_KKKK.vtu` |
 //! | `cracks_KKKK.vtu`  | as `cracks.vtu`          | bonds broken after `K` steps | as `cracks.vtu` |
+//! | `notch.vtu`        | notch ends               | a line per notch         | cell: `notch` |
+//!
+//! `notch.vtu` is written by [`write_vtk`] only when the run's configuration (the file's
+//! `config` attribute) has `[[notch]]` cuts; the bonds they cut are in no other file, as
+//! they are not in the result file's lattice.
 //!
 //! Files are ASCII VTK XML (format version 1.0, 64-bit offsets), which ParaView and
 //! `meshio` read and which stay diffable; they are about three times the size of a binary
@@ -63,6 +68,7 @@ use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use crate::config::NotchConfig;
 use crate::results::{FinalState, MeshData, ResultsError, StepRecord, read_results};
 
 /// Most frames of a `crack.pvd` time series (about; the last step is always added).
@@ -145,7 +151,39 @@ pub fn write_vtk(
     step: Option<usize>,
 ) -> Result<VtkSummary, VtkError> {
     let (meta, mesh, steps, final_state) = read_results(result)?;
-    write_vtk_data(meta.dim, &mesh, &steps, &final_state, out_dir, step)
+    let mut summary = write_vtk_data(meta.dim, &mesh, &steps, &final_state, out_dir, step)?;
+    let notches = notches_of(&meta.config_toml);
+    if !notches.is_empty() {
+        let path = out_dir.join("notch.vtu");
+        write_file(&path, &notch_vtu(&notches))?;
+        summary.files.push(path);
+    }
+    Ok(summary)
+}
+
+/// The `[[notch]]` cuts of a stored configuration; none when it has none or is not a
+/// configuration (result files written by other programs).
+fn notches_of(config_toml: &str) -> Vec<NotchConfig> {
+    #[derive(serde::Deserialize)]
+    struct Notches {
+        #[serde(default)]
+        notch: Vec<NotchConfig>,
+    }
+    toml::from_str::<Notches>(config_toml).map_or_else(|_| Vec::new(), |n| n.notch)
+}
+
+fn notch_vtu(notches: &[NotchConfig]) -> String {
+    let mut piece = Piece::default();
+    for n in notches {
+        let first = piece.points.len();
+        for p in [&n.from, &n.to] {
+            let x = |d: usize| p.get(d).copied().unwrap_or(0.0);
+            piece.points.push([x(0), x(1), x(2)]);
+        }
+        piece.add_cell(VTK_LINE, [first, first + 1]);
+    }
+    piece.cell_data = vec![Array::i64("notch", (0..notches.len() as i64).collect())];
+    piece.to_xml()
 }
 
 /// [`write_vtk`] on data already in memory, e.g. the parts returned by
