@@ -10,6 +10,7 @@
 //!
 //! options: --solvers pcg,girks,srks-explicit,...  --max-steps N  --full  --seed S
 //!          --cells 32,32  --threads N  --xi X  --delta D
+//!          (a solver written NAME+certify runs with `crack run --certify`)
 //! ```
 //!
 //! Results go to `results/<problem>/<solver>.h5` with a `summary.md` table like the
@@ -172,6 +173,8 @@ struct Row {
     solve_s: f64,
     precond_s: f64,
     max_rel_residual: f64,
+    peak_rss_mib: f64,
+    strategy: String,
     status: String,
 }
 
@@ -194,18 +197,26 @@ fn bench(problem: &str, args: &[String]) -> Result<(), String> {
     for solver in &opts.solvers {
         let out = dir.join(format!("{solver}.h5"));
         let _ = std::fs::remove_file(&out);
+        // `NAME+certify`: the solver with certified early stopping.
+        let (name, certify) = match solver.strip_suffix("+certify") {
+            Some(n) => (n, true),
+            None => (solver.as_str(), false),
+        };
         let mut cmd = Command::new(&crack);
         cmd.args([
             "run",
             "--problem",
             problem,
             "--solver",
-            solver,
+            name,
             "--json",
             "--out",
         ])
         .arg(&out)
         .args(&opts.pass);
+        if certify {
+            cmd.arg("--certify");
+        }
         if let Some(m) = max_steps {
             cmd.args(["--max-steps", &m.to_string()]);
         }
@@ -246,6 +257,8 @@ fn parse_row(solver: &str, json: &str) -> Row {
         solve_s: num("solve_s"),
         precond_s: num("precond_s"),
         max_rel_residual: num("max_rel_residual"),
+        peak_rss_mib: num("peak_rss_mib"),
+        strategy: json_text(json, "strategy"),
         status: json_text(json, "status"),
     }
 }
@@ -281,9 +294,12 @@ fn summary_table(problem: &str, rows: &[Row], max_steps: Option<usize>) -> Strin
     );
     let _ = writeln!(
         s,
-        "| solver | systems | total iterations | 1st system iterations | recycled vectors | wall (s) | solve (s) | precond (s) | max ‖f−Ku‖/‖f‖ | time ratio PCG/solver | iteration ratio PCG/solver | status |"
+        "| solver | ran as | systems | total iterations | 1st system iterations | recycled vectors | wall (s) | solve (s) | precond (s) | peak memory (MiB) | max ‖f−Ku‖/‖f‖ | time ratio PCG/solver | iteration ratio PCG/solver | status |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     let pcg = rows.iter().find(|r| r.solver == "pcg");
     for r in rows {
         let (tr, ir) = match pcg {
@@ -299,8 +315,9 @@ fn summary_table(problem: &str, rows: &[Row], max_steps: Option<usize>) -> Strin
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.1e} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.0} | {:.1e} | {} | {} | {} |",
             r.solver,
+            r.strategy,
             r.steps,
             r.total_iterations,
             r.first_system_iterations,
@@ -308,6 +325,7 @@ fn summary_table(problem: &str, rows: &[Row], max_steps: Option<usize>) -> Strin
             r.wall_s,
             r.solve_s,
             r.precond_s,
+            r.peak_rss_mib,
             r.max_rel_residual,
             tr,
             ir,

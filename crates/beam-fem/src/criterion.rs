@@ -94,6 +94,46 @@ pub fn bond_kinematics_free(
     kinematics_with(model, bond, |g| dofmap.value(g, u_free))
 }
 
+/// How far one bond's kinematics can move per unit energy norm of a displacement change:
+/// `|δε| ≤ strain·‖δu‖_K` and `|δ|Δθ|| ≤ rotation·‖δu‖_K` for every `δu` and every
+/// stiffness `K ⪰ K_e` (the assembled stiffness of a lattice in which the beam is intact
+/// dominates the beam's own matrix; Dirichlet elimination and pinning keep that).
+///
+/// Both measures vanish on the rigid-body modes of the element, so the bound is
+/// `√(gᵀ K_e⁺ g)` for the row `g` of the measure (Cauchy–Schwarz in the `K_e` inner
+/// product). The element's modes decouple in its local axes, giving closed forms:
+/// axial `ε = δ/L` against `EA/L`: `strain = 1/(L·√(EA/L))`; a relative rotation
+/// bends the beam uniformly (`M = EI·Δθ/L`) or twists it (`T = GJ·Δθ/L`):
+/// `rotation = √(L/EI)` in 2D and `√max(L/EI, L/GJ)` in 3D (one energy budget shared by
+/// the three components bounds their norm by the most compliant one).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KinematicSensitivity {
+    /// Bound on `|δε|` per unit `‖δu‖_K`.
+    pub strain: f64,
+    /// Bound on the change of the relative-rotation magnitude per unit `‖δu‖_K`.
+    pub rotation: f64,
+}
+
+/// [`KinematicSensitivity`] of beam `bond`.
+///
+/// # Panics
+///
+/// If `bond` is out of range.
+pub fn kinematic_sensitivity(model: &BeamModel, bond: usize) -> KinematicSensitivity {
+    let e = model.element(bond);
+    // bend_near = 4EI/L, torsion = GJ/L.
+    let bending = 4.0 / e.bend_near;
+    let compliance = if model.dim() == 2 {
+        bending
+    } else {
+        bending.max(1.0 / e.torsion)
+    };
+    KinematicSensitivity {
+        strain: 1.0 / (e.length * e.axial.sqrt()),
+        rotation: compliance.sqrt(),
+    }
+}
+
 /// How [`PaperCriterion`] turns P into a critical load factor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum CriterionMode {

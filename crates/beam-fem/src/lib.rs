@@ -90,8 +90,8 @@ pub use assembly::{
     full_nnz, load_vector,
 };
 pub use criterion::{
-    BondKinematics, CriterionMode, PaperCriterion, bond_kinematics, bond_kinematics_free,
-    critical_factors,
+    BondKinematics, CriterionMode, KinematicSensitivity, PaperCriterion, bond_kinematics,
+    bond_kinematics_free, critical_factors, kinematic_sensitivity,
 };
 pub use dirichlet::full_displacement;
 pub use element::BeamElement;

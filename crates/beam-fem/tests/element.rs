@@ -252,3 +252,75 @@ fn cantilever_3d_both_planes_axial_torsion() {
         u
     );
 }
+
+/// `kinematic_sensitivity` is `√(gᵀK_e⁺g)` for the strain row and the largest such
+/// value over the relative-rotation components, computed here from a dense
+/// pseudo-inverse of the element matrix.
+#[test]
+fn kinematic_sensitivity_equals_the_pseudo_inverse_bound() {
+    for dim in [2, 3] {
+        for dir in directions(dim) {
+            for (l, f) in [(1.0, 0.74), (0.6, 0.2), (1.7, 1.3)] {
+                let model = one_beam(dim, dir, l, f);
+                let e = model.element(0);
+                let m = 2 * beam_fem::dofs_per_particle(dim);
+                let k = e.stiffness(dim);
+                let evd = Mat::from_fn(m, m, |i, j| k[i * m + j])
+                    .self_adjoint_eigen(Side::Lower)
+                    .unwrap();
+                let (s, u) = (evd.S().column_vector(), evd.U());
+                let top = (0..m).map(|q| s[q].abs()).fold(0.0, f64::max);
+                let pinv = Mat::from_fn(m, m, |i, j| {
+                    (0..m)
+                        .filter(|&q| s[q] > 1e-10 * top)
+                        .map(|q| u[(i, q)] * u[(j, q)] / s[q])
+                        .sum::<f64>()
+                });
+                let quad = |g: &[f64], h: &[f64]| {
+                    let mut x = 0.0;
+                    for i in 0..m {
+                        for j in 0..m {
+                            x += g[i] * pinv[(i, j)] * h[j];
+                        }
+                    }
+                    x
+                };
+                let dpp = m / 2;
+                let mut g = vec![0.0; m];
+                for d in 0..dim {
+                    g[d] = -e.n[d] / e.length;
+                    g[dpp + d] = e.n[d] / e.length;
+                }
+                let got = beam_fem::kinematic_sensitivity(&model, 0);
+                let want = quad(&g, &g).sqrt();
+                assert!(
+                    (got.strain - want).abs() <= 1e-9 * want,
+                    "{got:?} vs {want}"
+                );
+                // Relative rotation rows θ_i − θ_j, one per rotation component.
+                let rot: Vec<usize> = if dim == 2 { vec![2] } else { vec![3, 4, 5] };
+                let rows: Vec<Vec<f64>> = rot
+                    .iter()
+                    .map(|&c| {
+                        let mut g = vec![0.0; m];
+                        g[c] = 1.0;
+                        g[dpp + c] = -1.0;
+                        g
+                    })
+                    .collect();
+                let r = rows.len();
+                let gram = Mat::from_fn(r, r, |a, b| quad(&rows[a], &rows[b]));
+                let want = gram
+                    .self_adjoint_eigenvalues(Side::Lower)
+                    .unwrap()
+                    .into_iter()
+                    .fold(0.0, f64::max)
+                    .sqrt();
+                assert!(
+                    (got.rotation - want).abs() <= 1e-9 * want,
+                    "dim {dim}: {got:?} vs {want}"
+                );
+            }
+        }
+    }
+}

@@ -9,6 +9,7 @@
 //! - [`model`]: a configured lattice with its free-dof system.
 //! - [`connectivity`]: incremental detection of fragments cut off by a break.
 //! - [`run`]: the loading algorithms and the run loop.
+//! - [`certify`]: certified early stopping of the elastic-prediction solves.
 //! - [`results`]: the HDF5 result file, crash-safe checkpoints and resume.
 //!
 //! # References
@@ -16,6 +17,7 @@
 //! for discrete element method applied to brittle crack problems", European Journal of
 //! Computational Mechanics 18 (2009) 647–667, doi:10.3166/ejcm.18.647-667.
 
+pub mod certify;
 pub mod config;
 pub mod connectivity;
 pub mod model;

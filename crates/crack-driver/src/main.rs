@@ -93,7 +93,8 @@ enum Command {
 struct RunArgs {
     #[command(flatten)]
     problem: ProblemArgs,
-    /// pcg, pcg-reortho, girks, srks, srks-explicit, direct
+    /// pcg, pcg-reortho, girks, srks, srks-explicit, direct, direct-update,
+    /// srks-adaptive or auto.
     #[arg(long, default_value = "srks-explicit")]
     solver: String,
     /// elastic-prediction or monotonic.
@@ -138,6 +139,13 @@ struct RunArgs {
     /// No progress output.
     #[arg(long)]
     quiet: bool,
+    /// Stop each iterative solve as soon as the next bond to break is certified
+    /// (elastic prediction; results then carry the certified, not the full, accuracy).
+    #[arg(long)]
+    certify: bool,
+    /// With --certify: relative accuracy of each step's load factor.
+    #[arg(long, default_value_t = crack_driver::certify::DEFAULT_LOAD_TOLERANCE)]
+    certify_load_tol: f64,
 }
 
 fn load_config(p: &ProblemArgs) -> anyhow::Result<RunConfig> {
@@ -227,6 +235,8 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 dump_systems,
                 json,
                 quiet,
+                certify,
+                certify_load_tol,
             } = *args;
             init_logging(quiet || json);
             let mut config = load_config(&problem)?;
@@ -273,6 +283,8 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 dump_systems,
                 progress: !quiet && !json && std::io::stderr().is_terminal(),
                 quiet: quiet || json,
+                certify,
+                certify_load_tol,
             };
             let summary = crack_driver::run::run(&config, &options)?;
             if json {

@@ -23,9 +23,12 @@ use std::str::FromStr;
 use std::time::Instant;
 
 use anyhow::Context;
-use krylov_recycle::{CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock};
+use krylov_recycle::{
+    Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
+};
 use serde::Serialize;
 
+use crate::certify::Certifier;
 use crate::config::{Algorithm, RunConfig};
 use crate::connectivity::{Connectivity, Cut};
 use crate::model::Problem;
@@ -81,6 +84,11 @@ pub struct RunOptions {
     pub progress: bool,
     /// No log lines below warnings.
     pub quiet: bool,
+    /// Stop each iterative solve once the weakest bond is certified ([`crate::certify`]);
+    /// elastic prediction only.
+    pub certify: bool,
+    /// Relative accuracy of the load factor a certified step needs.
+    pub certify_load_tol: f64,
 }
 
 impl RunOptions {
@@ -99,6 +107,8 @@ impl RunOptions {
             dump_systems: None,
             progress: false,
             quiet: true,
+            certify: false,
+            certify_load_tol: crate::certify::DEFAULT_LOAD_TOLERANCE,
         }
     }
 
@@ -194,10 +204,14 @@ pub struct RunSummary {
     pub setup_s: f64,
     pub peak_force: f64,
     pub max_rel_residual: f64,
+    /// Solves stopped early by the certified test ([`crate::certify`]).
+    pub certified_steps: usize,
     /// Entries of the preconditioner (IC factor L) or of the Cholesky factor.
     pub precond_nnz: usize,
     /// Entries of the free-dof stiffness K (both triangles).
     pub nnz_k: usize,
+    /// Peak resident memory of the process (MiB; Linux `VmHWM`, `null` elsewhere).
+    pub peak_rss_mib: Option<f64>,
     pub out: String,
 }
 
@@ -482,6 +496,13 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     } else {
         (config.clone(), None, Vec::new())
     };
+    if options.certify && config.loading.algorithm != Algorithm::ElasticPrediction {
+        anyhow::bail!("--certify needs the elastic-prediction algorithm");
+    }
+    let tol = options.certify_load_tol;
+    if options.certify && !(tol.is_finite() && tol > 0.0) {
+        anyhow::bail!("--certify-load-tol = {tol} must be a positive number");
+    }
     if writer.is_none() {
         check_writable(&options.out)?;
     }
@@ -519,6 +540,10 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     );
 
     let strategy_used = params.strategy;
+    let mut certifier = options
+        .certify
+        .then(|| Certifier::new(&problem, options.certify_load_tol));
+    let mut certified_steps = 0;
     let mut solver = SequenceSolver::new(params);
     let mut u = vec![0.0; problem.dofmap.n_free];
     let mut totals = Totals::default();
@@ -564,9 +589,17 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         if let Some(dir) = &options.dump_systems {
             dump_system(dir, steps, &state.k, change, &f)?;
         }
-        let info = solver
-            .solve(&state.k, &f, change, &mut u)
-            .with_context(|| format!("solving system {steps}"))?;
+        let info = match certifier.as_mut() {
+            Some(c) => {
+                c.refresh(&problem, &state.k);
+                let intact = &state.intact;
+                let mut accept = |cert: &Certificate<'_>| c.accepts(&problem, intact, cert);
+                solver.solve_certified(&state.k, &f, change, &mut u, &mut accept)
+            }
+            None => solver.solve(&state.k, &f, change, &mut u),
+        }
+        .with_context(|| format!("solving system {steps}"))?;
+        certified_steps += usize::from(info.stopped_early);
         state.pending.clear();
         totals.add(&info, steps == 0 && done_steps.is_empty());
         let u_full = problem.full_displacement(&u, 1.0);
@@ -695,10 +728,20 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         setup_s: totals.setup_s,
         peak_force,
         max_rel_residual: totals.max_rel_residual,
+        certified_steps,
         precond_nnz: totals.precond_nnz,
         nnz_k: state.k.values.len(),
+        peak_rss_mib: peak_rss_mib(),
         out: options.out.display().to_string(),
     })
+}
+
+/// The process's peak resident set size, from `/proc/self/status` (Linux only).
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 /// Fails early, naming the path, when the result file cannot be written: before the
@@ -776,8 +819,10 @@ fn finished_summary(
         setup_s: 0.0,
         peak_force: steps.iter().fold(0.0f64, |m, s| m.max(s.force)),
         max_rel_residual: steps.iter().fold(0.0f64, |m, s| m.max(s.rel_residual)),
+        certified_steps: 0,
         precond_nnz: 0,
         nnz_k: 0,
+        peak_rss_mib: None,
         out: options.out.display().to_string(),
     }
 }
@@ -797,6 +842,11 @@ fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
         extra: vec![
             ("tol".into(), params.tol.to_string()),
             ("threads".into(), params.threads.to_string()),
+            ("certify".into(), options.certify.to_string()),
+            (
+                "certify_load_tol".into(),
+                options.certify_load_tol.to_string(),
+            ),
         ],
     }
 }

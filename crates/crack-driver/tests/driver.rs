@@ -352,3 +352,48 @@ fn srks_with_a_weak_preconditioner_follows_direct() {
         assert_eq!(bonds(&steps), bonds(&ref_steps), "{solver}");
     }
 }
+
+/// Certified early stopping saves iterations and keeps the crack path of `direct`.
+#[test]
+fn certified_solves_follow_direct_with_fewer_iterations() {
+    for (problem, cells, steps) in [("p0", vec![16, 16], 40), ("pa", vec![120, 15], 25)] {
+        let mut config = RunConfig::builtin(problem).unwrap();
+        config.scale_cells(&cells).unwrap();
+        config.loading.max_steps = steps;
+        let reference = tmp(&format!("cert-direct-{problem}.h5"));
+        run_with(&config, "direct", &reference);
+        let (_, _, ref_steps, _) = read_results(&reference).unwrap();
+        for solver in ["pcg", "srks-explicit"] {
+            let full = run_with(
+                &config,
+                solver,
+                &tmp(&format!("full-{problem}-{solver}.h5")),
+            );
+            let out = tmp(&format!("cert-{problem}-{solver}.h5"));
+            let mut options = RunOptions::new(solver.parse().unwrap(), out.clone());
+            options.certify = true;
+            let s = run(&config, &options).unwrap();
+            let (_, _, got, _) = read_results(&out).unwrap();
+            let bonds = |v: &[crack_driver::results::StepRecord]| {
+                v.iter().map(|s| s.broken_bond).collect::<Vec<_>>()
+            };
+            assert_eq!(bonds(&got), bonds(&ref_steps), "{problem} {solver}");
+            assert!(s.certified_steps > 0, "{problem} {solver}: {s:?}");
+            assert!(
+                s.total_iterations < full.total_iterations,
+                "{problem} {solver}: {} vs {}",
+                s.total_iterations,
+                full.total_iterations
+            );
+            for (a, b) in got.iter().zip(&ref_steps) {
+                let rel = (a.force - b.force).abs() / b.force.abs();
+                assert!(
+                    rel < 3.0 * options.certify_load_tol,
+                    "{problem} {solver}: force {} vs {}",
+                    a.force,
+                    b.force
+                );
+            }
+        }
+    }
+}

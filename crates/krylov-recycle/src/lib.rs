@@ -99,4 +99,4 @@ pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};
 pub use params::{AdaptiveParams, AutoParams, Params, SolveInfo, StopRule, Strategy};
 pub use pcg::CgWorkspace;
-pub use sequence::SequenceSolver;
+pub use sequence::{Certificate, SequenceSolver};

@@ -203,6 +203,9 @@ pub struct Params {
     pub adaptive: AdaptiveParams,
     /// [`Strategy::Auto`] cost model. Default [`AutoParams::default`].
     pub auto: AutoParams,
+    /// [`crate::SequenceSolver::solve_certified`]: the lower estimate of `λ_min(M⁻¹K^k)`
+    /// is this fraction of the smallest Ritz value of the first system. Default 0.5.
+    pub certify_safety: f64,
 }
 
 impl Default for Params {
@@ -221,6 +224,7 @@ impl Default for Params {
             max_recycled: None,
             adaptive: AdaptiveParams::default(),
             auto: AutoParams::default(),
+            certify_safety: 0.5,
         }
     }
 }
@@ -261,4 +265,7 @@ pub struct SolveInfo {
     pub initial_space: usize,
     /// The strategy that actually ran (differs from `Params::strategy` for `Auto`).
     pub strategy: Option<Strategy>,
+    /// [`crate::SequenceSolver::solve_certified`]: the caller's test accepted the iterate
+    /// before the tolerance was reached (`rel_residual` is then above `tol`).
+    pub stopped_early: bool,
 }

@@ -122,6 +122,10 @@ pub(crate) trait ZCorrection {
     fn correct(&mut self, exec: &Exec, g: &[f64], z: &mut [f64]);
 }
 
+/// Called after each iteration with `(iteration, u_i, (g_i, M⁻¹g_i))`; returning true
+/// ends the run successfully at `u_i`.
+pub(crate) type EarlyStop<'a> = &'a mut dyn FnMut(usize, &[f64], f64) -> bool;
+
 /// Optional parts of one CG run.
 #[derive(Default)]
 pub(crate) struct Hooks<'a> {
@@ -129,6 +133,7 @@ pub(crate) struct Hooks<'a> {
     pub reortho: Option<&'a mut DirStore>,
     pub lanczos: Option<&'a mut Lanczos>,
     pub observer: Option<&'a mut (dyn FnMut(usize, f64) + Send + 'static)>,
+    pub early_stop: Option<EarlyStop<'a>>,
 }
 
 /// Runs CG from `u` (already holding the starting point) until `‖g‖ ≤ tol_abs`.
@@ -244,6 +249,12 @@ fn cg_loop(
         }
         m.apply(r, z);
         let rz_new = exec.dot(r, z);
+        if let Some(stop) = hooks.early_stop.as_mut()
+            && stop(it + 1, u, rz_new)
+        {
+            info.stopped_early = true;
+            return Ok(());
+        }
         if let Some(c) = hooks.correction.as_mut() {
             c.correct(exec, r, z);
         }

@@ -20,9 +20,9 @@ use crate::kernels::Exec;
 use crate::op::Precond;
 use crate::params::{Params, SolveInfo, StopRule, Strategy};
 use crate::pcg::{
-    CgWorkspace, DirStore, Hooks, Lanczos, cg_core, check_vec, finish, true_rel_residual,
+    CgWorkspace, DirStore, EarlyStop, Hooks, Lanczos, cg_core, check_vec, finish, true_rel_residual,
 };
-use crate::ritz::{RitzSelection, select_ritz};
+use crate::ritz::{RitzSelection, ritz_values, select_ritz};
 use crate::srks::Projector;
 use crate::updown::{UpdatableCholesky, UpdownError};
 
@@ -51,6 +51,19 @@ pub struct SequenceSolver {
     active: Strategy,
     chosen: Option<(Strategy, String)>,
     observer: Option<Observer>,
+    /// Smallest Ritz value of `M⁻¹K⁰` (first system), for [`SequenceSolver::solve_certified`].
+    lambda_min: Option<f64>,
+}
+
+/// What the test of [`SequenceSolver::solve_certified`] sees after each iteration.
+#[derive(Debug, Clone, Copy)]
+pub struct Certificate<'a> {
+    /// Iterations done.
+    pub iteration: usize,
+    /// The current iterate `u_i`.
+    pub u: &'a [f64],
+    /// Estimated upper bound of the energy norm of the error, `‖u − u_i‖_K`.
+    pub energy_error: f64,
 }
 
 impl std::fmt::Debug for SequenceSolver {
@@ -89,6 +102,7 @@ impl SequenceSolver {
             active: params.strategy,
             chosen: None,
             observer: None,
+            lambda_min: None,
             params,
         }
     }
@@ -131,6 +145,7 @@ impl SequenceSolver {
         self.adapt = AdaptiveState::default();
         self.active = self.params.strategy;
         self.chosen = None;
+        self.lambda_min = None;
     }
 
     /// Systems solved successfully since the start of the sequence.
@@ -200,6 +215,50 @@ impl SequenceSolver {
         change: Option<&[SymBlock]>,
         u: &mut [f64],
     ) -> Result<SolveInfo, SolveError> {
+        self.solve_with(k, f, change, u, None)
+    }
+
+    /// [`solve`](Self::solve) that stops as soon as `accept` says the iterate is good
+    /// enough for the caller's purpose (`SolveInfo::stopped_early`), or at the
+    /// tolerance. `accept` is called after every iteration with the iterate and an
+    /// estimated bound of its error in the energy norm,
+    ///
+    /// ```text
+    /// ‖u − u_i‖²_K = g_iᵀ K⁻¹ g_i ≤ (g_i, M⁻¹ g_i) / λ_min(M⁻¹K),
+    /// ```
+    ///
+    /// with `λ_min(M⁻¹K^k)` estimated by `params.certify_safety` times the smallest Ritz
+    /// value of the first system's Lanczos tridiagonal (converged to the tolerance, so
+    /// accurate for `K⁰`). The bound is an estimate, not a proof: it holds while the
+    /// changes along the sequence lower `λ_min` by less than that factor. The first
+    /// system is always solved to the tolerance; so is every system of a strategy
+    /// without that Ritz value (`PcgReortho`, `Girks`, the direct ones, and
+    /// `SrksAdaptive` once it has rebuilt its preconditioner).
+    ///
+    /// An elastic-prediction fracture run uses it to stop once the bond with the
+    /// smallest critical load factor provably cannot change.
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve).
+    pub fn solve_certified(
+        &mut self,
+        k: &CsrMatrix,
+        f: &[f64],
+        change: Option<&[SymBlock]>,
+        u: &mut [f64],
+        accept: &mut dyn FnMut(&Certificate<'_>) -> bool,
+    ) -> Result<SolveInfo, SolveError> {
+        self.solve_with(k, f, change, u, Some(accept))
+    }
+
+    fn solve_with(
+        &mut self,
+        k: &CsrMatrix,
+        f: &[f64],
+        change: Option<&[SymBlock]>,
+        u: &mut [f64],
+        accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
+    ) -> Result<SolveInfo, SolveError> {
         if let Err(e) = self.validate(k, f, u) {
             // The explicit updates can no longer be chained from the stored CᵀK.
             if let Some(p) = self.projector.as_mut() {
@@ -224,7 +283,7 @@ impl SequenceSolver {
         let res = match self.active {
             Strategy::Direct => self.solve_direct(k, f, u),
             Strategy::DirectUpdate => self.solve_direct_update(k, f, change, u),
-            _ => self.solve_iterative(k, f, change, u),
+            _ => self.solve_iterative(k, f, change, u, accept),
         };
         if res.is_ok() {
             self.systems += 1;
@@ -351,6 +410,7 @@ impl SequenceSolver {
         f: &[f64],
         change: Option<&[SymBlock]>,
         u: &mut [f64],
+        accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
     ) -> Result<SolveInfo, SolveError> {
         let n = k.nrows;
         let p = &self.params;
@@ -372,6 +432,10 @@ impl SequenceSolver {
             info.precond_attempts = ic.attempts();
             self.ic = Some(ic);
             self.refresh_ic = false;
+            // A new M: the Ritz value of the first system no longer describes M⁻¹K.
+            if self.systems > 0 {
+                self.lambda_min = None;
+            }
             info.precond_s = t.elapsed().as_secs_f64();
         }
         let ic = self.ic.as_ref().expect("built above");
@@ -390,22 +454,60 @@ impl SequenceSolver {
         let tol_abs = p.tol * g_ref;
         let max_iter = p.max_iter;
         let observer = self.observer.as_deref_mut();
+        let mu = self
+            .lambda_min
+            .filter(|_| self.systems > 0)
+            .map(|t| t * p.certify_safety)
+            .filter(|&mu| mu > 0.0 && mu.is_finite());
+        let mut certify;
+        let mut early_stop: Option<EarlyStop<'_>> = match (accept, mu) {
+            (Some(accept), Some(mu)) => {
+                certify = move |iteration: usize, u: &[f64], gz: f64| {
+                    accept(&Certificate {
+                        iteration,
+                        u,
+                        energy_error: (gz.max(0.0) / mu).sqrt(),
+                    })
+                };
+                Some(&mut certify)
+            }
+            _ => None,
+        };
+        let first = self.systems == 0;
         let res = match strategy {
-            Strategy::Pcg => cg_core(
-                exec,
-                k,
-                m,
-                f,
-                u,
-                &mut self.ws,
-                tol_abs,
-                max_iter,
-                Hooks {
-                    observer,
-                    ..Default::default()
-                },
-                &mut info,
-            ),
+            Strategy::Pcg => {
+                // The first system's Lanczos coefficients give λ_min(M⁻¹K⁰) (no vectors).
+                self.lanczos.clear(n);
+                self.lanczos.v_limit = Some(0);
+                if first {
+                    self.lanczos.alpha.reserve(max_iter.min(1 << 16));
+                    self.lanczos.beta.reserve(max_iter.min(1 << 16));
+                }
+                let r = cg_core(
+                    exec,
+                    k,
+                    m,
+                    f,
+                    u,
+                    &mut self.ws,
+                    tol_abs,
+                    max_iter,
+                    Hooks {
+                        observer,
+                        early_stop: early_stop.take(),
+                        lanczos: if first { Some(&mut self.lanczos) } else { None },
+                        ..Default::default()
+                    },
+                    &mut info,
+                );
+                if r.is_ok() && first {
+                    let lz = &self.lanczos;
+                    self.lambda_min = ritz_values(&lz.alpha, &lz.beta, lz.alpha.len())
+                        .last()
+                        .copied();
+                }
+                r
+            }
             Strategy::PcgReortho => {
                 self.dirs.clear(n);
                 cg_core(
@@ -537,6 +639,7 @@ impl SequenceSolver {
                         max_iter,
                         Hooks {
                             observer,
+                            early_stop: early_stop.take(),
                             correction: Some(&mut *proj),
                             lanczos: if record {
                                 Some(&mut self.lanczos)
@@ -587,6 +690,7 @@ impl SequenceSolver {
                             proj.recompute(exec, k);
                         }
                         self.adapt.r1 = proj.r;
+                        self.lambda_min = sel.all_values.last().copied();
                         self.projector = Some(proj);
                         self.ritz = Some(sel);
                         // The Lanczos vectors (p × n) are no longer needed.

@@ -420,7 +420,10 @@ mod tests {
         let mut plain = Projector::from_rows(n, c.clone(), vec![1.0; 3]);
         plain.recompute(&exec, &k);
         let mut l = plain.ckc.clone();
-        assert!(dense_cholesky(&mut l, 3), "the set must be factorable as it is");
+        assert!(
+            dense_cholesky(&mut l, 3),
+            "the set must be factorable as it is"
+        );
         let mut p = Projector::from_rows(n, c, vec![1.0; 3]);
         p.recompute(&exec, &k);
         assert!(p.factor());

@@ -4,7 +4,8 @@ mod common;
 use common::*;
 use krylov_recycle::pcg::{CgWorkspace, pcg};
 use krylov_recycle::{
-    CsrMatrix, IdentityPrecond, Params, SequenceSolver, SolveError, StopRule, Strategy, SymBlock,
+    Certificate, CsrMatrix, IdentityPrecond, Params, SequenceSolver, SolveError, StopRule,
+    Strategy, SymBlock,
 };
 
 const ALL: [Strategy; 6] = [
@@ -377,4 +378,49 @@ fn direct_update_refactors_when_a_change_has_many_blocks() {
         pins.len()
     );
     assert!(rel_err(&u, &dense_solve(&k, &f)) < 1e-8);
+}
+
+/// `solve_certified` hands the test the current iterate with an energy-norm error bound
+/// that holds (checked against a dense solve) and stops where the test accepts.
+#[test]
+fn certified_solve_bounds_the_error_and_stops_when_accepted() {
+    for strategy in [Strategy::Pcg, Strategy::SrksExplicit] {
+        let (mut k, edges) = lattice(20, 20, 1, 9);
+        let n = k.nrows;
+        let f = random_vec(n, 10);
+        let mut s = SequenceSolver::new(Params {
+            strategy,
+            xi: 1e-2,
+            ..Params::default()
+        });
+        let mut u = vec![0.0; n];
+        s.solve(&k, &f, None, &mut u).unwrap();
+        let b = break_edge(edges[333]);
+        k.add_sym_block(&b).unwrap();
+        let exact = dense_solve(&k, &f);
+        let mut seen = 0;
+        let mut accept = |c: &Certificate<'_>| {
+            let e: Vec<f64> = c.u.iter().zip(&exact).map(|(a, b)| a - b).collect();
+            let mut ke = vec![0.0; n];
+            k.spmv(&e, &mut ke);
+            let energy = e.iter().zip(&ke).map(|(a, b)| a * b).sum::<f64>().sqrt();
+            assert!(
+                energy <= c.energy_error,
+                "{strategy:?} it {}: ‖e‖_K = {energy} > bound {}",
+                c.iteration,
+                c.energy_error
+            );
+            seen += 1;
+            c.iteration == 6
+        };
+        let info = s
+            .solve_certified(&k, &f, Some(&[b]), &mut u, &mut accept)
+            .unwrap();
+        assert!(info.stopped_early, "{strategy:?}");
+        assert_eq!((info.iterations, seen), (6, 6), "{strategy:?}");
+        assert!(
+            info.rel_residual > 1e-8,
+            "{strategy:?}: stopped before the tolerance"
+        );
+    }
 }
