@@ -203,6 +203,11 @@ pub struct Params {
     pub adaptive: AdaptiveParams,
     /// [`Strategy::Auto`] cost model. Default [`AutoParams::default`].
     pub auto: AutoParams,
+    /// SRKS variants: memory for the Lanczos vectors of the first system (Algorithm 3
+    /// needs them to form the Ritz vectors). Past it, the Ritz pairs are those of the
+    /// first `lanczos_memory_mib / (8 n)` steps. Default 2048 MiB (P0 records all its
+    /// steps; a 381 000-dof system at most 704).
+    pub lanczos_memory_mib: usize,
     /// [`crate::SequenceSolver::solve_certified`]: the lower estimate of `λ_min(M⁻¹K^k)`
     /// is this fraction of the smallest Ritz value of the first system. Default 0.5.
     pub certify_safety: f64,
@@ -224,6 +229,7 @@ impl Default for Params {
             max_recycled: None,
             adaptive: AdaptiveParams::default(),
             auto: AutoParams::default(),
+            lanczos_memory_mib: 2048,
             certify_safety: 0.5,
         }
     }

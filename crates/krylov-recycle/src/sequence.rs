@@ -665,6 +665,8 @@ impl SequenceSolver {
                     r
                 } else {
                     self.lanczos.clear(n);
+                    let limit = (p.lanczos_memory_mib << 20) / (8 * n.max(1));
+                    self.lanczos.v_limit = Some(limit.max(1));
                     let r = cg_core(
                         exec,
                         k,
@@ -684,7 +686,11 @@ impl SequenceSolver {
                     if r.is_ok() {
                         let t = Instant::now();
                         let lz = &self.lanczos;
-                        let sel = select_ritz(&lz.alpha, &lz.beta, p.delta, p.max_recycled);
+                        // Ritz pairs of the recorded steps only (all of them unless the
+                        // memory cap stopped the recording).
+                        let steps = lz.recorded().min(lz.alpha.len());
+                        let sel =
+                            select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, p.max_recycled);
                         let mut proj = Projector::from_ritz(lz, &sel);
                         if explicit {
                             proj.recompute(exec, k);

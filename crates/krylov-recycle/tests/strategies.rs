@@ -424,3 +424,26 @@ fn certified_solve_bounds_the_error_and_stops_when_accepted() {
         );
     }
 }
+
+/// With no memory for Lanczos vectors, SRKS records one step, keeps no Ritz vector and
+/// still solves every system to the tolerance.
+#[test]
+fn srks_within_a_lanczos_memory_cap_still_solves() {
+    let (mut k, edges) = lattice(16, 16, 1, 3);
+    let n = k.nrows;
+    let f = random_vec(n, 4);
+    let mut s = SequenceSolver::new(Params {
+        strategy: Strategy::SrksExplicit,
+        lanczos_memory_mib: 0,
+        ..Params::default()
+    });
+    let mut u = vec![0.0; n];
+    let info = s.solve(&k, &f, None, &mut u).unwrap();
+    assert!(info.iterations > 1);
+    assert_eq!(s.recycled(), 0);
+    let b = break_edge(edges[50]);
+    k.add_sym_block(&b).unwrap();
+    let info = s.solve(&k, &f, Some(&[b]), &mut u).unwrap();
+    assert!(info.rel_residual <= 1e-8);
+    assert!(rel_err(&u, &dense_solve(&k, &f)) < 1e-5);
+}
