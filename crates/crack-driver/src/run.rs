@@ -226,6 +226,9 @@ struct State {
     fragments: Vec<(u32, u32)>,
     /// Changes since the last solve.
     pending: Vec<SymBlock>,
+    /// The unit load of the intact bonds; `None` after a break at a prescribed particle
+    /// (no other break changes f^el = −K_fp u_p).
+    load: Option<Vec<f64>>,
 }
 
 impl State {
@@ -251,12 +254,24 @@ impl State {
             pinned: vec![false; problem.lattice.len()],
             fragments: Vec::new(),
             pending: Vec::new(),
+            load: None,
         }
+    }
+
+    /// The unit load f^el of the current intact bonds (cached between breaks).
+    fn load(&mut self, problem: &Problem) -> &[f64] {
+        self.load
+            .get_or_insert_with(|| problem.load(&self.intact))
+            .as_slice()
     }
 
     /// Breaks bond `b` at solved step `step`; `Err(reason)` when the specimen failed.
     fn break_bond(&mut self, problem: &Problem, b: usize, step: usize) -> Result<(), String> {
         self.intact[b] = false;
+        let bond = &problem.lattice.bonds[b];
+        if problem.constrained[bond.i as usize] || problem.constrained[bond.j as usize] {
+            self.load = None;
+        }
         let change = problem.removal(b);
         self.k
             .add_sym_block(&change)
@@ -584,7 +599,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     let mut monotonic_level = 0.0f64;
     let mut first_lambda = None;
     while steps < config.loading.max_steps {
-        let f = problem.load(&state.intact);
+        let f = state.load(&problem).to_vec();
         let change = (steps > 0).then_some(state.pending.as_slice());
         if let Some(dir) = &options.dump_systems {
             dump_system(dir, steps, &state.k, change, &f)?;
