@@ -1,8 +1,11 @@
 //! Updatable Cholesky on a 240 267-dof synthetic 2D beam lattice (nnz(K) = 5.0 M):
-//! factor (`new`), numeric refactor, one solve, and one beam removal absorbed in the
-//! factor. After the criterion groups, a per-step summary prints the medians and the
-//! deliverable ratio `(update + solve) / (refactor + solve)`, plus the drift of the
-//! updated factor after 100 successive removals.
+//! factor (`new`), numeric refactor, one solve (faer's supernodal solve and ours on the
+//! same factor), one solve with the 6 dofs of one beam as right-hand side, and one beam
+//! removal absorbed in the factor. After the criterion groups, a per-step summary prints
+//! the medians (the three solves interleaved in one loop, so their ratios are measured
+//! under the same load) and the deliverable ratio `(update + solve) / (refactor + solve)`,
+//! also with the sparse correction `u ← u − K_new⁻¹ (ΔK u)` in place of the solve, plus
+//! the drift of the updated factor after 100 successive removals.
 //!
 //! `cargo bench -p krylov-recycle --bench updown`
 //! (`UPDOWN_N=100` for a quick 100 × 100 run.)
@@ -59,13 +62,30 @@ fn bench(c: &mut Criterion) {
         bch.iter(|| chol.refactor(k).unwrap())
     });
     let mut x = b.clone();
-    g.bench_function("solve", |bch| {
+    g.bench_function("solve (faer)", |bch| {
+        bch.iter(|| {
+            x.copy_from_slice(&b);
+            chol.solve_in_place_faer(&mut x).unwrap();
+        })
+    });
+    g.bench_function("solve (own)", |bch| {
         bch.iter(|| {
             x.copy_from_slice(&b);
             chol.solve_in_place(&mut x).unwrap();
         })
     });
     let list = beams(&lat, 997);
+    // One beam's dofs at a time, cycling through the list: the forward reach depends on
+    // where the beam sits in the tree.
+    let values: Vec<f64> = (0..6).map(|i| 1.0 + i as f64).collect();
+    let mut next = 0;
+    g.bench_function("solve_sparse (6 dofs of one beam)", |bch| {
+        bch.iter(|| {
+            let e = &lat.elements[list[next % list.len()]];
+            next += 1;
+            chol.solve_sparse(&e.dofs, &values, &mut x).unwrap();
+        })
+    });
     let mut next = 0;
     g.bench_function("update (one beam removal, rank 3)", |bch| {
         bch.iter_custom(|iters| {
@@ -86,6 +106,9 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
+/// Rounds of the interleaved faer / own / sparse solve timings of the summary.
+const SOLVE_ROUNDS: usize = 30;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -95,6 +118,22 @@ fn time<T>(f: impl FnOnce() -> T) -> (T, f64) {
     let t0 = Instant::now();
     let r = f();
     (r, t0.elapsed().as_secs_f64())
+}
+
+/// Seconds this thread has run on a CPU (Linux `schedstat`), or `None` elsewhere. On a
+/// shared machine wall-clock times include the slices given to other processes, which
+/// adds the same offset to every variant and compresses their ratios.
+fn cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<f64>().ok()? * 1e-9)
+}
+
+/// [`time`], plus the on-CPU seconds when available.
+fn time_cpu<T>(f: impl FnOnce() -> T) -> (T, f64, Option<f64>) {
+    let c0 = cpu_seconds();
+    let (r, dt) = time(f);
+    let cpu = c0.zip(cpu_seconds()).map(|(a, b)| b - a);
+    (r, dt, cpu)
 }
 
 /// Per-step costs of a removal sequence, and the drift after 100 successive removals.
@@ -108,14 +147,40 @@ fn summary(lat: &Lattice2d) {
     let mut fresh = UpdatableCholesky::new(&k).unwrap();
     let mut x = b.clone();
     let (mut t_ref, mut t_solve, mut t_upd) = (vec![], vec![], vec![]);
+    let (mut t_faer, mut t_sparse, mut t_change) = (vec![], vec![], vec![]);
+    let (mut reach_s, mut reach_e) = (vec![], vec![]);
     let (mut cols, mut entries) = (vec![], vec![]);
     for _ in 0..5 {
         t_ref.push(time(|| fresh.refactor(&k).unwrap()).1);
     }
-    for _ in 0..10 {
+    // Interleaved, so the three see the same machine load; the sparse solve takes the
+    // dofs of a different beam each time.
+    let (mut xf, mut xs) = (b.clone(), b.clone());
+    let mut own_vs_faer = 0.0f64;
+    let values: Vec<f64> = (0..6).map(|i| 1.0 + i as f64).collect();
+    let mut cpu: [Vec<f64>; 3] = Default::default();
+    for &e in &beams(lat, SOLVE_ROUNDS) {
+        xf.copy_from_slice(&b);
+        let ((), dt, c) = time_cpu(|| chol.solve_in_place_faer(&mut xf).unwrap());
+        t_faer.push(dt);
+        cpu[0].extend(c);
         x.copy_from_slice(&b);
-        t_solve.push(time(|| chol.solve_in_place(&mut x).unwrap()).1);
+        let ((), dt, c) = time_cpu(|| chol.solve_in_place(&mut x).unwrap());
+        t_solve.push(dt);
+        cpu[1].extend(c);
+        let num: f64 = x.iter().zip(&xf).map(|(a, c)| (a - c).powi(2)).sum();
+        let den: f64 = xf.iter().map(|c| c * c).sum();
+        own_vs_faer = own_vs_faer.max((num / den).sqrt());
+        let dofs = &lat.elements[e].dofs;
+        let ((), dt, c) = time_cpu(|| chol.solve_sparse(dofs, &values, &mut xs).unwrap());
+        t_sparse.push(dt);
+        cpu[2].extend(c);
+        reach_s.push(chol.stats().last_sparse_supernodes as f64);
+        reach_e.push(chol.stats().last_sparse_entries as f64);
     }
+    // The solution of the current system, carried through the removals below.
+    let mut u = b.clone();
+    chol.solve_in_place(&mut u).unwrap();
     let mut skipped = 0;
     for &e in &beams(lat, 100) {
         let removal = synthetic::removal(&lat.elements[e]);
@@ -123,6 +188,7 @@ fn summary(lat: &Lattice2d) {
         match r {
             Ok(()) => {
                 t_upd.push(dt);
+                t_change.push(time(|| chol.solve_change_in_place(&removal, &mut u).unwrap()).1);
                 cols.push(chol.stats().last_update_columns as f64);
                 entries.push(chol.stats().last_update_entries as f64);
                 synthetic::add_block(&mut k, &removal, 1.0);
@@ -137,16 +203,35 @@ fn summary(lat: &Lattice2d) {
     fresh.solve_in_place(&mut xr).unwrap();
     let num: f64 = xu.iter().zip(&xr).map(|(a, c)| (a - c).powi(2)).sum();
     let den: f64 = xr.iter().map(|c| c * c).sum();
+    let num_u: f64 = u.iter().zip(&xr).map(|(a, c)| (a - c).powi(2)).sum();
     let (m_ref, m_solve, m_upd) = (median(t_ref), median(t_solve), median(t_upd.clone()));
+    let (m_faer, m_sparse, m_change) = (median(t_faer), median(t_sparse), median(t_change));
     println!(
         "updown summary: n = {n}, nnz(K) = {}, nnz(L) = {}, supernodes = {}",
         k.values.len(),
         st.nnz_l,
         st.supernodes
     );
+    println!("  new {t_new:.3} s | refactor (numeric) median {m_ref:.4} s");
     println!(
-        "  new {t_new:.3} s | refactor (numeric) median {m_ref:.4} s | solve median {m_solve:.4} s"
+        "  solve medians ({SOLVE_ROUNDS} rounds, interleaved): faer {m_faer:.4} s | own {m_solve:.4} s (faer/own {:.2}x, max relative difference {own_vs_faer:.1e})",
+        m_faer / m_solve
     );
+    println!(
+        "  solve_sparse (6 dofs of one beam, same rounds) median {m_sparse:.4} s = {:.2} own solve; forward reach median {} supernodes / {} entries of L ({:.1} % of nnz(L))",
+        m_sparse / m_solve,
+        median(reach_s),
+        median(reach_e.clone()),
+        100.0 * median(reach_e) / st.nnz_l as f64
+    );
+    if cpu.iter().all(|c| c.len() == SOLVE_ROUNDS) {
+        let [cf, co, cs] = cpu.map(median);
+        println!(
+            "  on-CPU medians of the same rounds: faer {cf:.4} s | own {co:.4} s | sparse {cs:.4} s (faer/own {:.2}x, sparse/own {:.2})",
+            cf / co,
+            cs / co
+        );
+    }
     println!(
         "  update median {m_upd:.5} s (min {:.5}, max {:.5}) over {} successive removals ({skipped} refused), median columns / entries of L rewritten {} / {}",
         t_upd.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -163,8 +248,14 @@ fn summary(lat: &Lattice2d) {
         (m_ref + m_solve) / (m_upd + m_solve)
     );
     println!(
-        "  after 100 successive removals: |x_updated - x_refactored| / |x_refactored| = {:.2e}",
-        (num / den).sqrt()
+        "  per step with the correction u -= K_new^-1 (dK u): update+solve_change {:.4} s (solve_change median {m_change:.4} s) -> {:.1}x faster than refactor+solve",
+        m_upd + m_change,
+        (m_ref + m_solve) / (m_upd + m_change)
+    );
+    println!(
+        "  after 100 successive removals: |x_updated - x_refactored| / |x_refactored| = {:.2e}, corrected u: {:.2e}",
+        (num / den).sqrt(),
+        (num_u / den).sqrt()
     );
 }
 

@@ -7,25 +7,56 @@
 //! rank-1 terms `B = Σ_q σ_q v_q v_qᵀ` (eigen-decomposition, `σ_q = ±1`, near-zero
 //! eigenvalues dropped), and `L` is rewritten along the single elimination-tree path from
 //! the first changed column to the root, all terms in one sweep. Solves then use the
-//! modified factor with faer's supernodal triangular solves. Nothing is refactorised
-//! unless a downdate breaks down.
+//! modified factor with our own supernodal triangular solves on the same storage
+//! ([`UpdatableCholesky::solve_in_place`]; faer's is kept as
+//! [`UpdatableCholesky::solve_in_place_faer`]), and a right-hand side with a few
+//! nonzeros — the correction `u ← u − K_new⁻¹ (ΔK u)` after a removal,
+//! [`UpdatableCholesky::solve_change_in_place`] — only walks the elimination-tree paths of
+//! its dofs in the forward pass ([`UpdatableCholesky::solve_sparse`]). Nothing is
+//! refactorised unless a downdate breaks down.
 //!
 //! # Why a sparse up/downdate rather than a Woodbury correction
 //! Measured with `cargo bench -p krylov-recycle --bench updown` on the 240 267-dof
-//! synthetic lattice of [`synthetic`] (nnz(K) = 5.0 M, nnz(L) = 28.3 M with AMD, 2 cores
-//! shared with other builds, so absolute times are inflated, perhaps 2×), criterion
-//! medians: factor (`new`) 1.74 s, numeric refactor 1.00 s, solve 0.145 s, one beam
-//! removal (rank-3 downdate) 0.016 s; over 100 successive removals the update median is
-//! 0.022 s (0.006–0.041 s depending on how high in the tree the beam sits; it rewrites a
-//! median 2.5 M entries of L in 3 300 columns). Per step, update + solve is 0.14–0.15 of
-//! refactor + solve (6.5–7× faster); the update costs ~0.15 solve, so the solve
-//! dominates. A Woodbury / capacitance correction (Hager 1989) would instead need `rank`
-//! solves with the original factor *per step* to form `K⁰⁻¹ U` (three solves per beam in
-//! 2D, ≥ 1.5 solves even exploiting the sparse right-hand sides in the forward pass, i.e.
-//! ≥ 10× the measured update), and every later solve grows by `O(n · accumulated rank)`
-//! until a refactorisation resets it. The up/downdate has neither cost: the factor stays
-//! exact (relative difference to a fresh factor 7e-14 after 100 removals), so its
-//! per-step price is constant and no refactorisation schedule is needed.
+//! synthetic lattice of [`synthetic`] (nnz(K) = 5.0 M, nnz(L) = 28.3 M with AMD, 25 096
+//! supernodes; 2 cores shared with other builds and runs, load average ≈ 3, so absolute
+//! times are inflated and vary by ±30 % between runs), criterion medians: factor (`new`)
+//! 1.53 s, numeric refactor 0.88 s, solve 0.105 s, one beam removal (rank-3 downdate)
+//! 0.017 s; over 100 successive removals the update median is 0.013 s (0.004–0.027 s
+//! depending on how high in the tree the beam sits; it rewrites a median 2.5 M entries of L
+//! in 3 300 columns). Per step, update + solve is 0.13 of refactor + solve (7.9× faster);
+//! with the sparse correction in place of the solve (0.036 s), 16× faster. A Woodbury /
+//! capacitance correction (Hager 1989) would instead need `rank` solves with the original
+//! factor *per step* to form `K⁰⁻¹ U` (three solves per beam in 2D, ≥ 1.5 solves even
+//! exploiting the sparse right-hand sides in the forward pass, i.e. ≥ 10× the measured
+//! update), and every later solve grows by `O(n · accumulated rank)` until a
+//! refactorisation resets it. The up/downdate has neither cost: the factor stays exact
+//! (relative difference to a fresh factor 7e-14 after 100 removals), so its per-step price
+//! is constant and no refactorisation schedule is needed.
+//!
+//! # Solves
+//! Same bench, same run; the three solves interleaved in one loop of 30 rounds so they see
+//! the same load (medians; on-CPU time in parentheses):
+//!
+//! | solve | median | vs own |
+//! |---|---|---|
+//! | faer's supernodal solve (`solve_in_place_faer`) | 0.097 s (0.096 s) | 1.11× (1.14×) |
+//! | own supernodal solve (`solve_in_place`) | 0.087 s (0.084 s) | 1 |
+//! | sparse right-hand side, 6 dofs of one beam (`solve_sparse`) | 0.050 s (0.052 s) | 0.57 (0.62) |
+//!
+//! Over six such runs faer / own ranged over 1.05–1.17× (1.05× on the quietest, where
+//! the own solve took 0.069 s), with a relative difference of 6e-15 between the two
+//! solutions; the criterion medians of this run are 0.112 s and 0.105 s. The solve is
+//! memory-bound: reading the 226 MB of L once took 24–29 ms in the same sessions, so
+//! forward + backward cannot beat ≈ 50 ms here, and the own solve is 1.3–1.6× that. The gain over faer is
+//! small because faer's cost is in the same place: timed per class, the wide supernodes
+//! (≥ 32 columns, 60 % of L, faer's dense kernels in both solves) run at ≈ 1.2× their
+//! streaming time, the narrow ones (40 % of L, 24 453 supernodes, own loops) at ≈ 1.6×
+//! forward and ≈ 2.2× backward. Blocking the narrow loops four columns at a time,
+//! skipping the gathers and scatters of the right-hand side (bench profile), AVX2 code
+//! generation and software prefetch (optimised test profile) did not change the latter
+//! beyond the run-to-run noise, so none of them was kept. The sparse solve's forward pass
+//! visits a median 15 supernodes holding 9 % of L, so it costs little more than the full
+//! backward pass.
 //!
 //! # Commentary
 //! * The sweep works directly on faer's supernodal storage (dense column-major blocks),
@@ -83,6 +114,7 @@
 //! ```
 
 mod kernel;
+mod solve;
 pub mod synthetic;
 
 use std::time::Instant;
@@ -178,6 +210,11 @@ pub struct UpdownStats {
     pub last_update_entries: usize,
     /// Seconds spent in updates since the last (re)factorisation.
     pub update_seconds_since_refactor: f64,
+    /// Supernodes visited by the forward pass of the last sparse solve
+    /// ([`UpdatableCholesky::solve_sparse`], [`UpdatableCholesky::solve_change_in_place`]).
+    pub last_sparse_supernodes: usize,
+    /// Entries of L read by that forward pass (the backward pass reads all `nnz_l`).
+    pub last_sparse_entries: usize,
 }
 
 /// A sparse Cholesky factor `P K Pᵀ = L Lᵀ` that absorbs symmetric low-rank changes of
@@ -196,6 +233,7 @@ pub struct UpdatableCholesky {
     perm_inv: Vec<usize>,
     mem: MemBuffer,
     scratch: kernel::Scratch,
+    work: solve::Work,
     valid: bool,
     stats: UpdownStats,
 }
@@ -298,6 +336,7 @@ impl UpdatableCholesky {
             perm_fwd,
             perm_inv,
             scratch: kernel::Scratch::default(),
+            work: solve::Work::default(),
             valid: false,
             stats: UpdownStats::default(),
         };
@@ -315,6 +354,7 @@ impl UpdatableCholesky {
         ]);
         self.mem = MemBuffer::try_new(req).map_err(faer_err)?;
         self.scratch.w.clear();
+        self.work = solve::Work::new(self.supernodal(), &self.layout);
         Ok(())
     }
 
@@ -556,22 +596,40 @@ impl UpdatableCholesky {
         }
     }
 
-    /// Solves `K x = rhs` in place with the current factor, without allocating.
+    /// Solves `K x = rhs` in place with the current factor, without allocating: our
+    /// supernodal forward and backward solves on the factor's storage (see
+    /// [`solve_in_place_faer`](Self::solve_in_place_faer) for faer's). Deterministic:
+    /// on a given machine the same factor and `rhs` give bitwise the same `x`.
     ///
     /// # Errors
     /// [`UpdownError::DimensionMismatch`] if `rhs.len() != n`, [`UpdownError::NoFactor`]
     /// after a failed refactor.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), UpdownError> {
-        if !self.valid {
-            return Err(UpdownError::NoFactor);
+        self.check_solve(rhs.len(), "rhs")?;
+        let sym = match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => s,
+            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
+        };
+        let work = &mut self.work;
+        for (y, &d) in work.y.iter_mut().zip(&self.perm_fwd) {
+            *y = rhs[d];
         }
-        if rhs.len() != self.n {
-            return Err(UpdownError::DimensionMismatch {
-                what: "rhs",
-                expected: self.n,
-                got: rhs.len(),
-            });
+        solve::forward(sym, &self.values, work);
+        solve::backward(sym, &self.values, work);
+        for (x, &i) in rhs.iter_mut().zip(&self.perm_inv) {
+            *x = work.y[i];
         }
+        Ok(())
+    }
+
+    /// [`solve_in_place`](Self::solve_in_place) through faer's generic supernodal solve
+    /// (`LltRef::solve_in_place_with_conj`) on the same factor: the reference the own
+    /// solves are tested and benchmarked against. Agrees with it to round-off.
+    ///
+    /// # Errors
+    /// As [`solve_in_place`](Self::solve_in_place).
+    pub fn solve_in_place_faer(&mut self, rhs: &mut [f64]) -> Result<(), UpdownError> {
+        self.check_solve(rhs.len(), "rhs")?;
         let n = self.n;
         let llt = LltRef::new(&self.symbolic, &self.values);
         llt.solve_in_place_with_conj(
@@ -580,6 +638,176 @@ impl UpdatableCholesky {
             Par::Seq,
             MemStack::new(&mut self.mem),
         );
+        Ok(())
+    }
+
+    /// `x = K⁻¹ b` for a right-hand side `b` with nonzeros only on `dofs` (`b[dofs[i]] =
+    /// values[i]`; repeated dofs add up), writing the full solution into `x`, without
+    /// allocating.
+    ///
+    /// The forward solve visits only the supernodes on the elimination-tree paths from
+    /// the dofs to the root (Gilbert–Peierls; one path for the dofs of one beam, which are
+    /// coupled in the factor), the backward solve is full. For the dofs of one beam of
+    /// the 240 k-dof benchmark lattice the forward pass reads 9 % of L and the whole
+    /// costs 0.55–0.6 of a full solve.
+    ///
+    /// # Errors
+    /// [`UpdownError::DimensionMismatch`] if `dofs` and `values` differ in length, a dof
+    /// is `≥ n` or `x.len() != n`; [`UpdownError::NoFactor`] after a failed refactor.
+    ///
+    /// # Example
+    /// ```
+    /// use krylov_recycle::updown::{synthetic, UpdatableCholesky};
+    ///
+    /// let k = synthetic::beam_lattice_2d(6, 5, 1).matrix;
+    /// let mut chol = UpdatableCholesky::new(&k)?;
+    /// let mut x = vec![0.0; k.nrows];
+    /// chol.solve_sparse(&[4, 7], &[1.0, -2.0], &mut x)?;
+    /// let mut b = vec![0.0; k.nrows];
+    /// (b[4], b[7]) = (1.0, -2.0);
+    /// chol.solve_in_place(&mut b)?;
+    /// let diff = x.iter().zip(&b).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
+    /// assert!(diff <= 1e-12 * b.iter().map(|v| v.abs()).fold(0.0, f64::max));
+    /// # Ok::<(), krylov_recycle::updown::UpdownError>(())
+    /// ```
+    pub fn solve_sparse(
+        &mut self,
+        dofs: &[u32],
+        values: &[f64],
+        x: &mut [f64],
+    ) -> Result<(), UpdownError> {
+        self.check_solve(x.len(), "solution")?;
+        self.check_sparse(dofs, values.len())?;
+        self.sparse_solve(dofs, values);
+        for (xi, &i) in x.iter_mut().zip(&self.perm_inv) {
+            *xi = self.work.y[i];
+        }
+        Ok(())
+    }
+
+    /// After [`update`](Self::update)`(change)` (or a refactor of the changed matrix),
+    /// turns the solution `u` of the old system `K u = f` into that of the new one,
+    /// `(K + ΔK) u' = f` with `ΔK = Lᵀ B L` the change: `u ← u − (K + ΔK)⁻¹ (ΔK u)`.
+    ///
+    /// `ΔK u` is nonzero only on the dofs of the change, so this is
+    /// [`solve_sparse`](Self::solve_sparse) with its cost (a partial forward and a full
+    /// backward solve), and `f` is not needed. Repeated dofs add up, as in `update`. The
+    /// residual `f − (K + ΔK) u'` is the old residual of `u`, since `(K + ΔK) u' = K u`
+    /// in exact arithmetic.
+    ///
+    /// # Errors
+    /// [`UpdownError::DimensionMismatch`] for a block of the wrong size, a dof `≥ n` or
+    /// `u.len() != n`; [`UpdownError::NonFinite`] for NaN/∞ in the block;
+    /// [`UpdownError::NoFactor`] after a failed refactor.
+    ///
+    /// # Example
+    /// ```
+    /// use krylov_recycle::updown::{synthetic, UpdatableCholesky};
+    ///
+    /// let lattice = synthetic::beam_lattice_2d(6, 5, 1);
+    /// let mut chol = UpdatableCholesky::new(&lattice.matrix)?;
+    /// let f = vec![1.0; lattice.matrix.nrows];
+    /// let mut u = f.clone();
+    /// chol.solve_in_place(&mut u)?;
+    /// // Break one beam, then correct u instead of solving again with f.
+    /// let removal = synthetic::removal(&lattice.elements[20]);
+    /// chol.update(&removal)?;
+    /// chol.solve_change_in_place(&removal, &mut u)?;
+    /// let mut u_new = f.clone();
+    /// chol.solve_in_place(&mut u_new)?;
+    /// let diff = u.iter().zip(&u_new).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
+    /// assert!(diff <= 1e-10 * u_new.iter().map(|v| v.abs()).fold(0.0, f64::max));
+    /// # Ok::<(), krylov_recycle::updown::UpdownError>(())
+    /// ```
+    pub fn solve_change_in_place(
+        &mut self,
+        change: &SymBlock,
+        u: &mut [f64],
+    ) -> Result<(), UpdownError> {
+        self.check_solve(u.len(), "solution")?;
+        let m = change.dofs.len();
+        if change.block.len() != m * m {
+            return Err(UpdownError::DimensionMismatch {
+                what: "change block",
+                expected: m * m,
+                got: change.block.len(),
+            });
+        }
+        self.check_sparse(&change.dofs, m)?;
+        if let Some(index) = change.block.iter().position(|v| !v.is_finite()) {
+            return Err(UpdownError::NonFinite {
+                what: "change block",
+                index,
+            });
+        }
+        // b = sym(B) u[dofs]; the buffer only grows for blocks larger than any before.
+        let mut rhs = std::mem::take(&mut self.work.rhs);
+        rhs.clear();
+        rhs.extend((0..m).map(|i| {
+            (0..m)
+                .map(|j| {
+                    0.5 * (change.block[i * m + j] + change.block[j * m + i])
+                        * u[change.dofs[j] as usize]
+                })
+                .sum::<f64>()
+        }));
+        self.sparse_solve(&change.dofs, &rhs);
+        self.work.rhs = rhs;
+        for (ui, &i) in u.iter_mut().zip(&self.perm_inv) {
+            *ui -= self.work.y[i];
+        }
+        Ok(())
+    }
+
+    /// `work.y ← (P K Pᵀ)⁻¹ P b` for the sparse `b` of [`solve_sparse`](Self::solve_sparse)
+    /// (arguments checked).
+    fn sparse_solve(&mut self, dofs: &[u32], values: &[f64]) {
+        let sym = match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => s,
+            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
+        };
+        let work = &mut self.work;
+        work.y.fill(0.0);
+        for (&d, &v) in dofs.iter().zip(values) {
+            work.y[self.perm_inv[d as usize]] += v;
+        }
+        let rows = dofs.iter().map(|&d| self.perm_inv[d as usize]);
+        let (supernodes, entries) =
+            solve::forward_sparse(sym, &self.layout, &self.values, rows, work);
+        solve::backward(sym, &self.values, work);
+        self.stats.last_sparse_supernodes = supernodes;
+        self.stats.last_sparse_entries = entries;
+    }
+
+    fn check_solve(&self, len: usize, what: &'static str) -> Result<(), UpdownError> {
+        if !self.valid {
+            return Err(UpdownError::NoFactor);
+        }
+        if len != self.n {
+            return Err(UpdownError::DimensionMismatch {
+                what,
+                expected: self.n,
+                got: len,
+            });
+        }
+        Ok(())
+    }
+
+    fn check_sparse(&self, dofs: &[u32], values: usize) -> Result<(), UpdownError> {
+        if values != dofs.len() {
+            return Err(UpdownError::DimensionMismatch {
+                what: "sparse right-hand side values",
+                expected: dofs.len(),
+                got: values,
+            });
+        }
+        if let Some(&d) = dofs.iter().find(|&&d| d as usize >= self.n) {
+            return Err(UpdownError::DimensionMismatch {
+                what: "right-hand side dof bound",
+                expected: self.n,
+                got: d as usize,
+            });
+        }
         Ok(())
     }
 

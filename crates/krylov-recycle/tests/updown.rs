@@ -6,6 +6,9 @@
 //! entrywise to 1e-10 relative to max|L|. The lattices have condition numbers around
 //! 10⁵–10⁶, so round-off of a backward-stable solve is ~1e-10 · cond · ε ≪ 1e-10; the
 //! bound leaves room for the growth of sixty successive downdates.
+//!
+//! The own supernodal solves are compared with faer's solve *on the same factor*, where
+//! only the summation order differs: relative 1e-12.
 
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::{SparseColMat, Triplet};
@@ -496,4 +499,155 @@ fn rank_nine_change_in_chunks_and_rollback() {
         Err(UpdownError::NotPositiveDefinite { .. })
     ));
     assert_eq!(solve(&mut chol, &b), x, "both chunks rolled back");
+}
+
+fn solve_faer(chol: &mut UpdatableCholesky, b: &[f64]) -> Vec<f64> {
+    let mut x = b.to_vec();
+    chol.solve_in_place_faer(&mut x).unwrap();
+    x
+}
+
+/// The own supernodal solves against faer's on the same factor: equal to round-off
+/// (relative 1e-12; both are backward stable with the same L, cond(L) ≈ √cond(K) ≈ 10³),
+/// and bitwise deterministic.
+#[test]
+fn own_solve_matches_faer_solve_to_round_off() {
+    for (nx, ny, seed) in [(5, 4, 5), (24, 20, 3), (45, 40, 17)] {
+        let lat = synthetic::beam_lattice_2d(nx, ny, seed);
+        let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
+        let n = lat.matrix.nrows;
+        let mut rng = Rng(seed ^ 0xABCD);
+        let b: Vec<f64> = (0..n).map(|_| rng.f64()).collect();
+        let mut alive = vec![true; lat.elements.len()];
+        for step in 0..6 {
+            let x = solve(&mut chol, &b);
+            let err = rel_err(&x, &solve_faer(&mut chol, &b));
+            assert!(
+                err <= 1e-12,
+                "{nx}x{ny}, {step} removals: own vs faer solve differ by {err:e} > 1e-12"
+            );
+            assert_eq!(x, solve(&mut chol, &b), "deterministic");
+            let e = pick_removal(&lat, &mut alive, &mut rng);
+            chol.update(&synthetic::removal(&lat.elements[e])).unwrap();
+        }
+    }
+}
+
+/// Sparse right-hand sides against a dense solve: the dofs of one beam (one tree path),
+/// dofs of distant nodes (a union of paths), a repeated dof, and no dof at all.
+#[test]
+fn sparse_rhs_solve_matches_dense_solve() {
+    let lat = synthetic::beam_lattice_2d(7, 6, 11);
+    let mut k = lat.matrix.clone();
+    let n = k.nrows;
+    let mut chol = UpdatableCholesky::new(&k).unwrap();
+    let mut alive = vec![true; lat.elements.len()];
+    let mut rng = Rng(31);
+    for _ in 0..5 {
+        let e = pick_removal(&lat, &mut alive, &mut rng);
+        let change = synthetic::removal(&lat.elements[e]);
+        chol.update(&change).unwrap();
+        synthetic::add_block(&mut k, &change, 1.0);
+    }
+    let a = dense(&k);
+    let beam = lat.elements[40].dofs.clone();
+    let cases: Vec<Vec<u32>> = vec![
+        beam,
+        vec![0, 1, (n - 1) as u32, (n / 2) as u32],
+        vec![(n - 5) as u32, 7, 7, 2],
+        vec![],
+    ];
+    for dofs in cases {
+        let values: Vec<f64> = (0..dofs.len()).map(|_| rng.f64()).collect();
+        let mut b = vec![0.0; n];
+        for (&d, &v) in dofs.iter().zip(&values) {
+            b[d as usize] += v;
+        }
+        let mut x = vec![f64::NAN; n];
+        chol.solve_sparse(&dofs, &values, &mut x).unwrap();
+        if dofs.is_empty() {
+            assert!(x.iter().all(|&v| v == 0.0), "no dofs: x = 0");
+            continue;
+        }
+        let err = rel_err(&x, &dense_solve(&a, n, &b));
+        assert!(err <= 1e-10, "dofs {dofs:?}: error vs dense solve {err:e}");
+        let err = rel_err(&x, &solve(&mut chol, &b));
+        assert!(err <= 1e-12, "dofs {dofs:?}: sparse vs full solve {err:e}");
+        assert!(chol.stats().last_sparse_supernodes > 0);
+    }
+}
+
+/// `u ← u − K_new⁻¹ (ΔK u)` after each update carries the solution through a removal
+/// sequence; the forward pass of one beam reads a fraction of L.
+#[test]
+fn solve_change_tracks_a_removal_sequence() {
+    let lat = synthetic::beam_lattice_2d(24, 20, 3);
+    let mut k = lat.matrix.clone();
+    let n = k.nrows;
+    let mut rng = Rng(77);
+    let f: Vec<f64> = (0..n).map(|_| rng.f64()).collect();
+    let mut chol = UpdatableCholesky::new(&k).unwrap();
+    let mut u = solve(&mut chol, &f);
+    let mut alive = vec![true; lat.elements.len()];
+    let mut fractions = Vec::new();
+    for step in 0..30 {
+        let e = pick_removal(&lat, &mut alive, &mut rng);
+        let change = synthetic::removal(&lat.elements[e]);
+        chol.update(&change).unwrap();
+        synthetic::add_block(&mut k, &change, 1.0);
+        chol.solve_change_in_place(&change, &mut u).unwrap();
+        let err = rel_err(&u, &faer_solve(&k, &f));
+        assert!(
+            err <= 1e-10,
+            "step {step}: corrected solution off by {err:e} > 1e-10"
+        );
+        let st = chol.stats();
+        fractions.push(st.last_sparse_entries as f64 / st.nnz_l as f64);
+    }
+    fractions.sort_by(f64::total_cmp);
+    let median = fractions[fractions.len() / 2];
+    assert!(
+        median < 0.5,
+        "forward pass of one beam reads a median {median} of L"
+    );
+}
+
+#[test]
+fn sparse_solve_input_errors() {
+    let lat = synthetic::beam_lattice_2d(6, 5, 8);
+    let n = lat.matrix.nrows;
+    let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
+    let mut x = vec![0.0; n];
+    assert!(matches!(
+        chol.solve_sparse(&[0, 1], &[1.0], &mut x),
+        Err(UpdownError::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        chol.solve_sparse(&[n as u32], &[1.0], &mut x),
+        Err(UpdownError::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        chol.solve_sparse(&[0], &[1.0], &mut x[1..]),
+        Err(UpdownError::DimensionMismatch { .. })
+    ));
+    let bad = SymBlock {
+        dofs: vec![0, 1],
+        block: vec![1.0; 3],
+    };
+    assert!(matches!(
+        chol.solve_change_in_place(&bad, &mut x),
+        Err(UpdownError::DimensionMismatch { .. })
+    ));
+    let nan = SymBlock {
+        dofs: vec![0],
+        block: vec![f64::NAN],
+    };
+    assert!(matches!(
+        chol.solve_change_in_place(&nan, &mut x),
+        Err(UpdownError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        chol.solve_in_place_faer(&mut x[1..]),
+        Err(UpdownError::DimensionMismatch { .. })
+    ));
 }
