@@ -21,7 +21,9 @@ pub enum Strategy {
     /// Sparse Cholesky of the first matrix, then each explicit change absorbed by a sparse
     /// rank-k up/downdate of the factor ([`crate::updown`]); refactorises only when no
     /// change is given, an update fails, or a change has so many blocks that absorbing
-    /// them is expected to cost more than a factorisation (Davis & Hager 1999).
+    /// them is expected to cost more than a factorisation (Davis & Hager 1999). A step
+    /// with one change block and the same `f` as the last is solved as `u ← u −
+    /// K⁻¹(ΔK u)`, whose forward pass walks only the block's elimination-tree path.
     DirectUpdate,
     /// [`Strategy::SrksExplicit`] that keeps recycling along the sequence
     /// ([`crate::adaptive`]): Ritz vectors of later systems are appended to the recycled

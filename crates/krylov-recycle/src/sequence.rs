@@ -53,6 +53,9 @@ pub struct SequenceSolver {
     observer: Option<Observer>,
     /// Smallest Ritz value of `M⁻¹K⁰` (first system), for [`SequenceSolver::solve_certified`].
     lambda_min: Option<f64>,
+    /// `DirectUpdate`: the last solution and right-hand side.
+    last_u: Vec<f64>,
+    last_f: Vec<f64>,
 }
 
 /// What the test of [`SequenceSolver::solve_certified`] sees after each iteration.
@@ -103,6 +106,8 @@ impl SequenceSolver {
             chosen: None,
             observer: None,
             lambda_min: None,
+            last_u: Vec::new(),
+            last_f: Vec::new(),
             params,
         }
     }
@@ -146,6 +151,8 @@ impl SequenceSolver {
         self.active = self.params.strategy;
         self.chosen = None;
         self.lambda_min = None;
+        self.last_u.clear();
+        self.last_f.clear();
     }
 
     /// Systems solved successfully since the start of the sequence.
@@ -386,8 +393,20 @@ impl SequenceSolver {
         let c = self.updatable.as_mut().expect("built above");
         info.precond_nnz = c.stats().nnz_l;
         let t = Instant::now();
-        u.copy_from_slice(f);
-        c.solve_in_place(u).map_err(updown_error)?;
+        // One block and the same f as the last solve: u_new = u_old − K_new⁻¹ (ΔK u_old)
+        // (K_new u_new = f = K_old u_old), whose forward pass only walks the block's
+        // tree path.
+        let single = change.and_then(|ch| <&[SymBlock; 1]>::try_from(ch).ok());
+        match single {
+            Some([b]) if !fresh && self.last_u.len() == f.len() && self.last_f == f => {
+                u.copy_from_slice(&self.last_u);
+                c.solve_change_in_place(b, u).map_err(updown_error)?;
+            }
+            _ => {
+                u.copy_from_slice(f);
+                c.solve_in_place(u).map_err(updown_error)?;
+            }
+        }
         info.iter_s = t.elapsed().as_secs_f64();
         info.rel_residual = true_rel_residual(&self.exec, k, f, u, &mut self.ws.t);
         let accurate = info.rel_residual <= self.params.tol;
@@ -401,6 +420,10 @@ impl SequenceSolver {
             info.recomputed_projector = true;
             info.rel_residual = true_rel_residual(&self.exec, k, f, u, &mut self.ws.t);
         }
+        self.last_u.clear();
+        self.last_u.extend_from_slice(u);
+        self.last_f.clear();
+        self.last_f.extend_from_slice(f);
         Ok(info)
     }
 

@@ -447,3 +447,10 @@ fn srks_within_a_lanczos_memory_cap_still_solves() {
     assert!(info.rel_residual <= 1e-8);
     assert!(rel_err(&u, &dense_solve(&k, &f)) < 1e-5);
 }
+
+/// `DirectUpdate` along 30 removals with a fixed `f` (each step solved by the sparse
+/// correction of the previous solution) matches a dense solve at every step.
+#[test]
+fn direct_update_corrections_track_a_removal_sequence() {
+    run_sequence(Strategy::DirectUpdate, 12, 30, true);
+}
