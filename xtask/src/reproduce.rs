@@ -6,8 +6,10 @@
 //! produced. The one-line JSON that `crack run --json` and `crack mesh --json` print is
 //! read with [`crate::parse_row`] and [`crate::json_num`]; the figures are drawn by
 //! `crack plot` and copied into `docs/figures/` under names that say which figure of the
-//! paper they stand for. Result files go to `results/reproduce/` (`results/reproduce-quick/`
-//! with `--quick`), which git ignores.
+//! paper they stand for, except the δ sweeps of Figs 8 and 10, which `crack plot-sweep`
+//! draws from the numbers of the sweep's table straight into `docs/figures/`. Result files
+//! go to `results/reproduce/` (`results/reproduce-quick/` with `--quick`), which git
+//! ignores.
 //!
 //! Steps (`--only` takes a comma-separated subset; `docs/results.md` then holds only
 //! those sections):
@@ -245,7 +247,8 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
 impl Repro {
     /// Runs `crack ARGS` from the root; the command is printed before it runs.
     fn crack(&self, args: &[String]) -> Invocation {
-        let cmd = format!("crack {}", args.join(" "));
+        let words: Vec<String> = args.iter().map(|a| shell_word(a)).collect();
+        let cmd = format!("crack {}", words.join(" "));
         eprintln!("$ {cmd}");
         let output = Command::new(&self.crack)
             .args(args)
@@ -332,6 +335,57 @@ impl Repro {
             eprintln!("xtask:   docs/figures/{kept}");
         }
         Ok(inv.cmd)
+    }
+
+    /// `crack plot-sweep` of the successful runs of a δ sweep, with the PCG run as the
+    /// reference line, drawn to `docs/figures/FILE`. Returns the command, or why it failed.
+    fn plot_sweep(
+        &self,
+        pcg: &RunResult,
+        sweep: &[(&str, RunResult)],
+        title: &str,
+        file: &str,
+    ) -> Result<String, String> {
+        let ok: Vec<&(&str, RunResult)> = sweep.iter().filter(|(_, r)| r.ok()).collect();
+        if ok.is_empty() {
+            return Err("no SRKS-explicit run succeeded".into());
+        }
+        let list = |f: &dyn Fn(&RunResult) -> String| -> String {
+            ok.iter().map(|(_, r)| f(r)).collect::<Vec<_>>().join(",")
+        };
+        let mut args: Vec<String> = vec![
+            "plot-sweep".into(),
+            "--delta".into(),
+            ok.iter().map(|(d, _)| *d).collect::<Vec<_>>().join(","),
+            "--ritz".into(),
+            list(&|r| int(r.row.ritz_vectors)),
+            "--iterations".into(),
+            list(&|r| int(r.row.total_iterations)),
+            "--time".into(),
+            list(&|r| format!("{:.2}", r.row.wall_s)),
+        ];
+        if pcg.ok() {
+            args.extend([
+                "--pcg-iterations".into(),
+                int(pcg.row.total_iterations),
+                "--pcg-time".into(),
+                format!("{:.2}", pcg.row.wall_s),
+            ]);
+        }
+        args.extend([
+            "--title".into(),
+            format!("{title}: δ sweep ({})", self.mode_note("paper sizes")),
+            "--out".into(),
+            format!("docs/figures/{file}"),
+        ]);
+        let inv = self.crack(&args);
+        match inv.error {
+            None => {
+                eprintln!("xtask:   docs/figures/{file}");
+                Ok(inv.cmd)
+            }
+            Some(e) => Err(format!("`{}` failed: {e}", inv.cmd)),
+        }
     }
 
     fn mode_note(&self, full: &str) -> String {
@@ -920,6 +974,8 @@ impl Repro {
             "### Every run (δ sweep: Fig {})\n",
             if problem == "pa" { 8 } else { 10 }
         );
+        let sweep_png = format!("{figs}_delta_sweep.png");
+        let sweep_plot = self.plot_sweep(&pcg, &sweep, &upper, &sweep_png);
         let mut all: Vec<RunResult> = vec![pcg, direct];
         all.extend(sweep.into_iter().map(|(_, r)| r));
         s.push_str(&solver_table_with(&all, |r| {
@@ -932,6 +988,16 @@ impl Repro {
                 r.row.solver.clone()
             }
         }));
+        figure(
+            &mut s,
+            sweep_plot,
+            &sweep_png,
+            &format!(
+                "Fig {}: Ritz vectors kept, total iterations and wall time of SRKS-explicit \
+                 against the Ritz threshold δ (the δ rows of the table above); dashed: PCG",
+                if problem == "pa" { 8 } else { 10 }
+            ),
+        );
 
         let best_h5 = all
             .iter()
@@ -966,9 +1032,7 @@ impl Repro {
             "\nWhere we differ: our IC(ξ) is not the paper's IC(1e-8) (difference 3), so \
              PCG's first-system count and the cost of one iteration against one \
              preconditioner application differ; the broken-bond sequence is ours \
-             (differences 1–2); times are of this machine (difference 4). The paper plots \
-             Figs 8 and 10 (Ritz vectors and total iterations against δ, time against PCG); \
-             the δ rows of the table above hold the same numbers.{}",
+             (differences 1–2); times are of this machine (difference 4).{}",
             if self.quick {
                 " In quick mode the lattice is far smaller and the run far shorter than the \
                  paper's, so the first-system count, the Ritz vectors kept and the ratios are \
@@ -1134,6 +1198,17 @@ fn cmd_cell(inv: &Invocation) -> String {
     }
 }
 
+/// `arg` as a shell reads it back: quoted when it holds a space or a shell character.
+fn shell_word(arg: &str) -> String {
+    if arg.is_empty()
+        || arg.contains(|c: char| c.is_whitespace() || "'\"$`\\;&|()<>*?!#~".contains(c))
+    {
+        format!("'{}'", arg.replace('\'', r"'\''"))
+    } else {
+        arg.to_owned()
+    }
+}
+
 /// Four significant digits, as the paper prints its fill ratios (0.1680, 0.008698).
 fn sig4(x: f64) -> String {
     if !(x.is_finite() && x > 0.0) {
@@ -1176,6 +1251,15 @@ mod tests {
         assert_eq!(sig4(0.16798), "0.1680");
         assert_eq!(sig4(0.0086966), "0.008697");
         assert_eq!(sig4(f64::NAN), "–");
+    }
+
+    #[test]
+    fn shown_commands_quote_what_the_shell_would_split() {
+        assert_eq!(shell_word("--delta"), "--delta");
+        assert_eq!(shell_word("1e-4,1e-5"), "1e-4,1e-5");
+        assert_eq!(shell_word("PA: δ sweep"), "'PA: δ sweep'");
+        assert_eq!(shell_word("it's"), r"'it'\''s'");
+        assert_eq!(shell_word(""), "''");
     }
 
     #[test]

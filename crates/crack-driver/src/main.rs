@@ -85,6 +85,34 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Draw a Ritz-threshold sweep (paper Figs 8 and 10) from one value per run: Ritz
+    /// vectors, total iterations and time against delta, PCG's as a dashed line.
+    PlotSweep {
+        /// Ritz thresholds delta, one per run, e.g. `1e-4,1e-6`.
+        #[arg(long, value_delimiter = ',', required = true)]
+        delta: Vec<f64>,
+        /// Ritz vectors kept, one per run.
+        #[arg(long, value_delimiter = ',', required = true)]
+        ritz: Vec<f64>,
+        /// Total iterations, one per run.
+        #[arg(long, value_delimiter = ',', required = true)]
+        iterations: Vec<f64>,
+        /// Times in seconds, one per run.
+        #[arg(long, value_delimiter = ',', required = true)]
+        time: Vec<f64>,
+        /// Total iterations of the PCG reference run.
+        #[arg(long, requires = "pcg_time")]
+        pcg_iterations: Option<f64>,
+        /// Time in seconds of the PCG reference run.
+        #[arg(long, requires = "pcg_iterations")]
+        pcg_time: Option<f64>,
+        /// Title of the figure.
+        #[arg(long, default_value = "δ sweep")]
+        title: String,
+        /// PNG file.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Run the fracture simulation and write the HDF5 result file.
     Run(Box<RunArgs>),
 }
@@ -217,6 +245,38 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             );
         }
         Command::Plot { input, out } => plot(&input, &out)?,
+        Command::PlotSweep {
+            delta,
+            ritz,
+            iterations,
+            time,
+            pcg_iterations,
+            pcg_time,
+            title,
+            out,
+        } => {
+            let n = delta.len();
+            if [ritz.len(), iterations.len(), time.len()] != [n; 3] {
+                anyhow::bail!(
+                    "--delta, --ritz, --iterations and --time need one value per run each \
+                     (got {n}, {}, {}, {})",
+                    ritz.len(),
+                    iterations.len(),
+                    time.len()
+                );
+            }
+            let runs: Vec<crack_driver::plot::SweepPoint> = (0..n)
+                .map(|i| crack_driver::plot::SweepPoint {
+                    delta: delta[i],
+                    ritz_vectors: ritz[i],
+                    total_iterations: iterations[i],
+                    time_s: time[i],
+                })
+                .collect();
+            let reference = pcg_iterations.zip(pcg_time);
+            crack_driver::plot::delta_sweep(&runs, reference, "PCG", &out, &title)?;
+            println!("wrote {}", out.display());
+        }
         Command::Run(args) => {
             let RunArgs {
                 problem,

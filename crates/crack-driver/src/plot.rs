@@ -8,6 +8,8 @@
 //! - [`xy_log`]: any curves, each axis linear or logarithmic (residual histories, sweeps of
 //!   the recycling parameters).
 //! - [`crack_picture`]: the broken bonds of a result file (Figs 4 and 10).
+//! - [`delta_sweep`]: Ritz vectors kept, total iterations and time against the Ritz
+//!   threshold δ, with PCG's as a reference (Figs 8 and 10).
 //!
 //! Text is drawn with DejaVu Sans, embedded in the binary (`data/DejaVuSans.ttf`, Bitstream
 //! Vera licence, `data/LICENSE-DejaVu.txt`) and registered with plotters once per process
@@ -27,6 +29,7 @@ use std::sync::OnceLock;
 
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
@@ -34,6 +37,9 @@ use crate::results::{ResultsError, read_results};
 
 /// Size of the curve plots, in pixels.
 pub const PLOT_SIZE: (u32, u32) = (1000, 700);
+
+/// Size of the [`delta_sweep`] figure (three panels), in pixels.
+pub const SWEEP_SIZE: (u32, u32) = (1000, 1200);
 
 /// DejaVu Sans, the font of every figure.
 const FONT: &[u8] = include_bytes!("../data/DejaVuSans.ttf");
@@ -339,6 +345,137 @@ where
     root.present().map_err(|e| err(&e))
 }
 
+/// One run of a δ sweep: its Ritz threshold and what the whole run cost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepPoint {
+    /// Ritz selection threshold δ.
+    pub delta: f64,
+    /// Ritz vectors kept.
+    pub ritz_vectors: f64,
+    /// Iterations summed over the systems.
+    pub total_iterations: f64,
+    /// Time of the run, in seconds.
+    pub time_s: f64,
+}
+
+/// Draws a δ sweep as three panels over a shared logarithmic δ axis, as paper Figs 8 and
+/// 10: the Ritz vectors kept, the total iterations and the time of each run, the last two
+/// with the reference solver's `(total iterations, time)` as a dashed horizontal line
+/// (PCG in the paper). The image is [`SWEEP_SIZE`]; the y axes start at 0, so the height
+/// of a point against the line is the ratio to the reference.
+///
+/// # Errors
+///
+/// [`PlotError::Draw`] if the PNG cannot be written.
+///
+/// # Example
+///
+/// ```no_run
+/// use crack_driver::plot::{SweepPoint, delta_sweep};
+/// let runs = [
+///     SweepPoint { delta: 1e-4, ritz_vectors: 49.0, total_iterations: 2925.0, time_s: 10.0 },
+///     SweepPoint { delta: 1e-8, ritz_vectors: 26.0, total_iterations: 3369.0, time_s: 8.0 },
+/// ];
+/// delta_sweep(&runs, Some((13308.0, 29.4)), "PCG", "sweep.png".as_ref(), "PA: δ sweep")?;
+/// # Ok::<(), crack_driver::plot::PlotError>(())
+/// ```
+pub fn delta_sweep(
+    runs: &[SweepPoint],
+    reference: Option<(f64, f64)>,
+    reference_name: &str,
+    path: &Path,
+    title: &str,
+) -> Result<(), PlotError> {
+    ensure_font()?;
+    let err = draw_err(path);
+    let mut runs: Vec<SweepPoint> = runs
+        .iter()
+        .copied()
+        .filter(|r| r.delta.is_finite() && r.delta > 0.0)
+        .collect();
+    runs.sort_by(|a, b| a.delta.total_cmp(&b.delta));
+    let xr = axis_range(runs.iter().map(|r| r.delta), true);
+    let root = BitMapBackend::new(path, SWEEP_SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let root = root
+        .titled(title, ("sans-serif", 26))
+        .map_err(|e| err(&e))?;
+    let panels = root.split_evenly((3, 1));
+    let values = |f: fn(&SweepPoint) -> f64| -> Vec<(f64, f64)> {
+        runs.iter()
+            .map(|r| (r.delta, f(r)))
+            .filter(|p| p.1.is_finite())
+            .collect()
+    };
+    let columns = [
+        ("Ritz vectors kept", values(|r| r.ritz_vectors), None),
+        (
+            "total iterations",
+            values(|r| r.total_iterations),
+            reference.map(|r| r.0),
+        ),
+        ("time (s)", values(|r| r.time_s), reference.map(|r| r.1)),
+    ];
+    for (area, (y_label, points, line)) in panels.iter().zip(columns) {
+        let line = line.filter(|y| y.is_finite());
+        let top = points.iter().map(|p| p.1).chain(line).fold(0.0, f64::max);
+        // Headroom above the highest point or line keeps the legend clear of the data.
+        let yr = 0.0..if top > 0.0 { 1.4 * top } else { 1.0 };
+        let mut chart = ChartBuilder::on(area)
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(log(xr.clone()), lin(yr))
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("Ritz threshold δ")
+            .y_desc(y_label)
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .bold_line_style(RGBColor(205, 205, 205))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let color = PALETTE[0];
+        let style = color.stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(points.iter().copied(), style))
+            .map_err(|e| err(&e))?
+            .label("SRKS-explicit")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
+            .map_err(|e| err(&e))?;
+        if let Some(y) = line {
+            let dashed = PALETTE[1].stroke_width(2);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(xr.start, y), (xr.end, y)],
+                    10,
+                    6,
+                    dashed,
+                ))
+                .map_err(|e| err(&e))?
+                .label(reference_name)
+                .legend(move |(x, y)| {
+                    DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, dashed)
+                });
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 16))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))
+}
+
 /// Draws the crack of the result file `result` to `png`.
 ///
 /// - 2D: the intact bonds as thin light grey lines between the nuclei and the broken bonds'
@@ -468,4 +605,43 @@ fn depth_colour(t: f64) -> RGBColor {
     let (a, b) = (STOPS[k], STOPS[k + 1]);
     let mix = |x: f64, y: f64| (x + f * (y - x)).round() as u8;
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Width and height from the IHDR chunk of a PNG file.
+    fn png_size(bytes: &[u8]) -> (u32, u32) {
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG signature");
+        assert_eq!(&bytes[12..16], b"IHDR");
+        let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+        (be(16), be(20))
+    }
+
+    #[test]
+    fn a_delta_sweep_is_a_png_of_the_sweep_size() {
+        let dir = std::env::temp_dir().join(format!("crack-plot-sweep-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let png = dir.join("sweep.png");
+        let run = |delta, ritz, its, t| SweepPoint {
+            delta,
+            ritz_vectors: ritz,
+            total_iterations: its,
+            time_s: t,
+        };
+        // Unsorted, with a missing time and a δ the log axis cannot show.
+        let runs = [
+            run(1e-4, 49.0, 2925.0, 10.0),
+            run(1e-12, 14.0, 8585.0, 20.35),
+            run(1e-7, 26.0, 3369.0, f64::NAN),
+            run(0.0, 1.0, 1.0, 1.0),
+        ];
+        delta_sweep(&runs, Some((13308.0, 29.4)), "PCG", &png, "PA: δ sweep").unwrap();
+        assert_eq!(png_size(&std::fs::read(&png).unwrap()), SWEEP_SIZE);
+        // No run and no reference still draws the empty axes.
+        delta_sweep(&[], None, "PCG", &png, "empty").unwrap();
+        assert_eq!(png_size(&std::fs::read(&png).unwrap()), SWEEP_SIZE);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
