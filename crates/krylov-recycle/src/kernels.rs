@@ -65,11 +65,22 @@ pub(crate) fn spmv_rows(a: &CsrMatrix, row0: usize, x: &[f64], y: &mut [f64]) {
         let (lo, hi) = (a.row_ptr[i], a.row_ptr[i + 1]);
         let cols = &a.col_idx[lo..hi];
         let vals = &a.values[lo..hi];
-        let mut s = 0.0;
-        for (&c, &v) in cols.iter().zip(vals) {
-            s += v * x[c as usize];
+        // Four interleaved sums cut the dependent-add chain (rows hold ~20 entries; the
+        // chain, not memory, bounded the one-sum loop); the order is fixed all the same.
+        let (cp, vp) = (cols.chunks_exact(4), vals.chunks_exact(4));
+        let (cr, vr) = (cp.remainder(), vp.remainder());
+        let mut s = [0.0f64; 4];
+        for (c, v) in cp.zip(vp) {
+            s[0] += v[0] * x[c[0] as usize];
+            s[1] += v[1] * x[c[1] as usize];
+            s[2] += v[2] * x[c[2] as usize];
+            s[3] += v[3] * x[c[3] as usize];
         }
-        *yi = s;
+        let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+        for (&c, &v) in cr.iter().zip(vr) {
+            t += v * x[c as usize];
+        }
+        *yi = t;
     }
 }
 
@@ -212,27 +223,42 @@ impl Exec {
     }
 
     /// `out[j] = (rows[j], x)` for the `out.len()` rows of the row-major `out.len() × n`
-    /// matrix `rows` (each dot with the fixed reduction order of [`Exec::dot`]).
+    /// matrix `rows`, each equal bit for bit to [`Exec::dot`] of that row.
+    ///
+    /// Works block by block (the blocks of [`dot_block_len`]) over groups of rows, so a
+    /// block of `x` is read from memory once per group instead of once per row.
     pub fn rows_dot(&self, rows: &[f64], x: &[f64], out: &mut [f64]) {
+        const GROUP: usize = 16;
         let n = x.len();
         assert_eq!(rows.len(), out.len() * n);
         if n == 0 {
             out.fill(0.0);
             return;
         }
-        match &self.pool {
-            Some(pool) if out.len() > 1 => {
-                let seq = Exec::seq();
-                pool.install(|| {
-                    out.par_iter_mut()
-                        .zip(rows.par_chunks(n))
-                        .for_each(|(o, row)| *o = seq.dot(row, x));
-                })
-            }
-            _ => {
-                for (o, row) in out.iter_mut().zip(rows.chunks(n)) {
-                    *o = self.dot(row, x);
+        let bl = dot_block_len(n);
+        let nb = n.div_ceil(bl);
+        let mut sums = [[0.0f64; GROUP]; MAX_BLOCKS];
+        for (g, outg) in out.chunks_mut(GROUP).enumerate() {
+            let j0 = g * GROUP;
+            let block = |(b, sb): (usize, &mut [f64; GROUP])| {
+                let (lo, hi) = (b * bl, ((b + 1) * bl).min(n));
+                for (q, s) in sb[..outg.len()].iter_mut().enumerate() {
+                    let row = &rows[(j0 + q) * n..(j0 + q + 1) * n];
+                    *s = dot_seq(&row[lo..hi], &x[lo..hi]);
                 }
+            };
+            match &self.pool {
+                Some(pool) if nb > 1 => {
+                    pool.install(|| sums[..nb].par_iter_mut().enumerate().for_each(block))
+                }
+                _ => sums[..nb].iter_mut().enumerate().for_each(block),
+            }
+            for (q, o) in outg.iter_mut().enumerate() {
+                let mut t = 0.0;
+                for sb in &sums[..nb] {
+                    t += sb[q];
+                }
+                *o = t;
             }
         }
     }

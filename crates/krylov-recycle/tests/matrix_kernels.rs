@@ -226,3 +226,22 @@ fn ic_shift_on_indefinite_never_nan() {
     let b = CsrMatrix::from_triplets(1, 1, &[(0, 0, -1.0)]);
     assert!(IncompleteCholesky::new(&b, &IcParams::default()).is_err());
 }
+
+/// `rows_dot` (blocked over groups of rows) equals `dot` of each row bit for bit, for
+/// any thread count, across a group boundary and with a ragged last block.
+#[test]
+fn rows_dot_equals_dot_of_each_row_bit_for_bit() {
+    let n = 3 * 4096 + 1234;
+    let r = 21;
+    let x = random_vec(n, 31);
+    let rows = random_vec(r * n, 32);
+    for threads in [1, 2] {
+        let exec = krylov_recycle::Exec::new(threads);
+        let mut out = vec![0.0; r];
+        exec.rows_dot(&rows, &x, &mut out);
+        for (j, o) in out.iter().enumerate() {
+            let want = exec.dot(&rows[j * n..(j + 1) * n], &x);
+            assert_eq!(o.to_bits(), want.to_bits(), "threads {threads}, row {j}");
+        }
+    }
+}
