@@ -432,7 +432,19 @@ impl Repro {
                     .and_then(|kb| kb.parse::<f64>().ok())
             })
             .map_or("?".into(), |kb| format!("{:.1}", kb / 1024.0 / 1024.0));
-        let dirty = if sh("git", &["status", "--porcelain"]).is_empty() {
+        // The files this command writes do not count.
+        let status = sh(
+            "git",
+            &[
+                "status",
+                "--porcelain",
+                "--",
+                ".",
+                ":!docs/results.md",
+                ":!docs/figures",
+            ],
+        );
+        let dirty = if status.is_empty() {
             ""
         } else {
             " with uncommitted changes"
