@@ -158,7 +158,8 @@ struct RunArgs {
     /// Checkpoint the result file every N steps.
     #[arg(long, default_value_t = 20)]
     checkpoint_every: usize,
-    /// Write the system sequence as Matrix Market files for `krylov-seq`.
+    /// Write the system sequence as Matrix Market files for `krylov-seq`, with
+    /// `dofs.csv` (particle, component and nucleus of every free dof).
     #[arg(long)]
     dump_systems: Option<PathBuf>,
     /// Print one JSON summary object.

@@ -544,6 +544,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     if let Some(dir) = &options.dump_systems {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create --dump-systems directory {}", dir.display()))?;
+        write_dof_map(&dir.join("dofs.csv"), &problem)?;
     }
     tracing::info!(
         problem = %config.problem.name,
@@ -879,6 +880,27 @@ fn mesh_data(problem: &Problem) -> MeshData {
 }
 
 /// Writes system `k` in the Matrix Market layout `krylov-seq` reads.
+/// `dofs.csv` of a `--dump-systems` directory: for each free dof (the rows of the dumped
+/// matrices, in order) its particle, component (0..dpp: translations, then rotations)
+/// and the particle's nucleus, so that other tools can build the rigid-body modes (e.g.
+/// an AMG near-null space).
+fn write_dof_map(path: &std::path::Path, problem: &Problem) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let dpp = problem.dofmap.dofs_per_particle;
+    let mut rows = vec![(0usize, 0usize); problem.dofmap.n_free];
+    for (g, f) in problem.dofmap.free_index.iter().enumerate() {
+        if let Some(f) = f {
+            rows[*f as usize] = (g / dpp, g % dpp);
+        }
+    }
+    let mut text = String::from("dof,particle,component,x,y,z\n");
+    for (f, (p, c)) in rows.iter().enumerate() {
+        let [x, y, z] = problem.lattice.nuclei[*p];
+        let _ = writeln!(text, "{f},{p},{c},{x:e},{y:e},{z:e}");
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
 fn dump_system(
     dir: &std::path::Path,
     k: usize,

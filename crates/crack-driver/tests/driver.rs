@@ -397,3 +397,66 @@ fn certified_solves_follow_direct_with_fewer_iterations() {
         }
     }
 }
+
+/// `--dump-systems` writes the sequence and a dof map whose rows match the matrix: the
+/// rigid-body modes built from `dofs.csv` are in the null space of every dumped row that
+/// does not touch a prescribed particle.
+#[test]
+fn dumped_dof_map_gives_the_rigid_body_modes() {
+    let config = small_p0(10, 3);
+    let dir = tmp("dump");
+    let mut options = RunOptions::new("direct".parse().unwrap(), tmp("dump.h5"));
+    options.dump_systems = Some(dir.clone());
+    run(&config, &options).unwrap();
+    for f in [
+        "K_0000.mtx",
+        "dK_0001.mtx",
+        "dK_0002.mtx",
+        "f_0002.mtx",
+        "dofs.csv",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let k = krylov_recycle::mtx::read_symmetric(dir.join("K_0000.mtx")).unwrap();
+    let csv = std::fs::read_to_string(dir.join("dofs.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), k.nrows);
+    let problem = crack_driver::model::Problem::build(&config).unwrap();
+    // Particles with a prescribed dof and their neighbours: their rows see the supports.
+    let mut near = problem.constrained.clone();
+    for b in &problem.lattice.bonds {
+        if problem.constrained[b.i as usize] || problem.constrained[b.j as usize] {
+            near[b.i as usize] = true;
+            near[b.j as usize] = true;
+        }
+    }
+    let modes: [fn(&[f64]) -> f64; 3] = [
+        |r| f64::from(u8::from(r[2] == 0.0)),
+        |r| f64::from(u8::from(r[2] == 1.0)),
+        // In-plane rotation: (−y, x, 1).
+        |r| match r[2] as usize {
+            0 => -r[4],
+            1 => r[3],
+            _ => 1.0,
+        },
+    ];
+    let scale = k.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut checked = 0;
+    for mode in modes {
+        let v: Vec<f64> = rows.iter().map(|r| mode(r)).collect();
+        let mut kv = vec![0.0; k.nrows];
+        k.spmv(&v, &mut kv);
+        for (f, r) in rows.iter().enumerate() {
+            assert_eq!(r[0] as usize, f);
+            if !near[r[1] as usize] {
+                assert!(kv[f].abs() <= 1e-9 * scale * 10.0, "dof {f}: {}", kv[f]);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}
