@@ -1,7 +1,7 @@
 //! Free-dof stiffness assembly, unit elastic load and bond-removal updates.
 //!
 //! The global stiffness is `K = Σ_ij L_ijᵀ K_ij L_ij` over intact bonds (paper section
-//! 2.2, eq. [2]); breaking bond ij changes it by `−L_ijᵀ K_ij L_ij` (section 2.2.2, step
+//! 2.2, eq. \[2\]); breaking bond ij changes it by `−L_ijᵀ K_ij L_ij` (section 2.2.2, step
 //! 5), i.e. `4·n_dof²` entries. The matrix is stored in CSR with **both triangles** (full
 //! symmetric storage), restricted to the free dofs of a [`DofMap`], columns sorted in
 //! every row. Its pattern is that of *all* bonds of the model, intact or not: a broken

@@ -1,4 +1,4 @@
-//! Bond kinematics and the brittle breaking criterion of paper eq. [1].
+//! Bond kinematics and the brittle breaking criterion of paper eq. \[1\].
 //!
 //! For bond ij with unit axis `n` (i → j) and length `l`:
 //!
@@ -8,7 +8,7 @@
 //!   which includes its component along `n` (torsion) and both components across `n`
 //!   (bending in the two planes).
 //!
-//! The criterion (paper eq. [1], after Herrmann et al. 1990 and D'Addetta 2004) is
+//! The criterion (paper eq. \[1\], after Herrmann et al. 1990 and D'Addetta 2004) is
 //! `P = (ε/ε_cr)² + |Δθ|/θ_cr ≥ 1`. Under the elastic-prediction algorithm (paper section
 //! 2.2.2) the displacement is `λ·u^el`, so `P(λ) = aλ² + bλ` with `a = (ε/ε_cr)²`,
 //! `b = |Δθ|/θ_cr`. [`CriterionMode::Exact`] returns the positive root of `P(λ) = 1`,
@@ -21,7 +21,7 @@
 //! * H. J. Herrmann, A. Hansen, S. Roux (1989), "Fracture of disordered, elastic lattices
 //!   in two dimensions", Phys. Rev. B 39, 637, DOI 10.1103/PhysRevB.39.637 (the beam
 //!   criterion; the paper cites a 1990 paper of the same group).
-//! * Gavoille, Delaplace, Rey (2009), EJCM 18, 647–667, eq. [1] and section 2.2.2.
+//! * Gavoille, Delaplace, Rey (2009), EJCM 18, 647–667, eq. \[1\] and section 2.2.2.
 
 use crate::{BeamModel, BreakingCriterion, DofMap};
 
@@ -143,7 +143,7 @@ pub enum CriterionMode {
     Linear,
 }
 
-/// Paper eq. [1]: `P = (ε/ε_cr)² + |Δθ|/θ_cr`.
+/// Paper eq. \[1\]: `P = (ε/ε_cr)² + |Δθ|/θ_cr`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PaperCriterion {
     pub eps_cr: f64,

@@ -1,4 +1,4 @@
-//! Euler-Bernoulli beam lattices (paper section 2.1, eq. [1]).
+//! Euler-Bernoulli beam lattices (paper section 2.1, eq. \[1\]).
 //!
 //! Particles are rigid; every pair of neighbours (a [`lattice_mesh::Bond`]) is joined by an
 //! Euler-Bernoulli beam running between the two nuclei. This crate turns a
@@ -10,7 +10,7 @@
 //! * the free-dof stiffness in CSR with a pattern that never changes when bonds break,
 //!   the unit elastic load `f = −K_fp·u_p`, and the [`ElementChange`] of a bond removal
 //!   (paper section 2.2.2, step 5) ([`assembly`]);
-//! * bond strains and relative rotations, the breaking criterion of eq. [1] and the
+//! * bond strains and relative rotations, the breaking criterion of eq. \[1\] and the
 //!   elastic-prediction search `α_min` (paper section 2.2.2, step 3) ([`criterion`]);
 //! * a calibration of `(E_b, inertia_factor)` against macroscopic `(E, ν)` from a
 //!   simulated uniaxial tension test ([`calibration`]), using a sparse Cholesky solve
@@ -68,7 +68,7 @@
 //! * S. Gavoille, A. Delaplace, C. Rey (2009), "Application of a recycling Krylov subspace
 //!   strategy for discrete element method applied to brittle crack problems", European
 //!   Journal of Computational Mechanics 18, 647–667, DOI 10.3166/EJCM.18.647-667:
-//!   section 2.1 (model, eq. [1]), 2.2 (elastic prediction), 2.3 and Table 1 (sizes).
+//!   section 2.1 (model, eq. \[1\]), 2.2 (elastic prediction), 2.3 and Table 1 (sizes).
 //! * J. S. Przemieniecki (1968), *Theory of Matrix Structural Analysis*, McGraw-Hill,
 //!   chapter 5 (beam element stiffness).
 //! * W. McGuire, R. H. Gallagher, R. D. Ziemian (2000), *Matrix Structural Analysis*,
@@ -104,9 +104,9 @@ pub struct Material {
     pub young: f64,
     /// Multiplier on the section's second moment of area (see the section docs).
     pub inertia_factor: f64,
-    /// Critical longitudinal strain ε_cr of eq. [1].
+    /// Critical longitudinal strain ε_cr of eq. \[1\].
     pub eps_cr: f64,
-    /// Critical relative rotation θ_cr of eq. [1].
+    /// Critical relative rotation θ_cr of eq. \[1\].
     pub theta_cr: f64,
     /// Out-of-plane thickness used for 2D sections.
     pub thickness: f64,
@@ -119,7 +119,7 @@ impl Material {
     ///
     /// [`FemError::InvalidMaterial`] when `young`, `inertia_factor` or `thickness` is not a
     /// positive finite number, or when `eps_cr` / `theta_cr` is not positive (`+∞` is
-    /// accepted for the critical values: it switches that term of eq. [1] off).
+    /// accepted for the critical values: it switches that term of eq. \[1\] off).
     pub fn validate(&self) -> Result<(), FemError> {
         let finite_positive = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {

@@ -69,7 +69,7 @@ pub struct MaterialConfig {
     pub theta_cr: f64,
     #[serde(default = "one")]
     pub thickness: f64,
-    /// Use the paper's α = 1/P instead of the exact critical factor of eq. [1].
+    /// Use the paper's α = 1/P instead of the exact critical factor of eq. \[1\].
     #[serde(default)]
     pub linear_criterion: bool,
 }

@@ -2,7 +2,7 @@
 //!
 //! **Elastic prediction** (paper 2.2.2, the default): each step solves `K^k u = f^el`
 //! under the unit elastic load, finds the intact bond with the smallest critical load
-//! factor λ (the exact root of eq. [1], or the paper's 1/P), records `(λu, λf)`, breaks
+//! factor λ (the exact root of eq. \[1\], or the paper's 1/P), records `(λu, λf)`, breaks
 //! that bond and passes its explicit change `ΔK = −Lᵀ K_ij L` to the solver.
 //!
 //! **Monotonic** (paper 2.2.1): the load factor grows by fixed increments (in units of
