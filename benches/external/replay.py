@@ -168,8 +168,9 @@ class SuperLUEvery:
 class PreconditionedCG:
     """scipy CG on every K^k from a zero start, with a preconditioner built once on K^0."""
 
-    def __init__(self, method: str, tol: float, max_iter: int) -> None:
+    def __init__(self, method: str, tol: float, max_iter: int, dof_map: Path | None = None) -> None:
         self.method, self.tol, self.max_iter = method, tol, max_iter
+        self.dof_map = dof_map
         self.preconditioner: spla.LinearOperator | None = None
         self.info: dict = {}
 
@@ -180,12 +181,18 @@ class PreconditionedCG:
             self.info = {"nnz_factor_K0": int(lu.L.nnz + lu.U.nnz)}
             self.preconditioner = spla.LinearOperator((n, n), matvec=lu.solve, dtype=np.float64)
         else:
-            hierarchy = pyamg.smoothed_aggregation_solver(k0, symmetry="hermitian")
+            modes = rigid_body_modes(self.dof_map) if self.dof_map else None
+            hierarchy = pyamg.smoothed_aggregation_solver(k0, B=modes, symmetry="hermitian")
+            near_null = (
+                f"rigid-body modes from {self.dof_map.name} ({modes.shape[1]} vectors)"
+                if modes is not None
+                else "pyamg default: one constant vector (no dofs.csv in the dump)"
+            )
             self.info = {
                 "pyamg_levels": len(hierarchy.levels),
                 "pyamg_unknowns": [int(level.A.shape[0]) for level in hierarchy.levels],
                 "pyamg_operator_complexity": float(hierarchy.operator_complexity()),
-                "near_null_space": "pyamg default: one constant vector (no dof map in the dump)",
+                "near_null_space": near_null,
             }
             self.preconditioner = hierarchy.aspreconditioner(cycle="V")
 
@@ -209,8 +216,36 @@ class PreconditionedCG:
         return Solved(u, count, status == 0)
 
 
-def make_solver(method: str, tol: float, max_iter: int):
-    return SuperLUEvery() if method == "superlu" else PreconditionedCG(method, tol, max_iter)
+def rigid_body_modes(dof_map: Path) -> np.ndarray:
+    """The rigid-body modes (2D: 3, 3D: 6) on the free dofs listed in `crack run
+    --dump-systems`'s dofs.csv (dof, particle, component, x, y, z; components are the
+    translations, then the rotations)."""
+    table = np.loadtxt(dof_map, delimiter=",", skiprows=1, ndmin=2)
+    comp = table[:, 2].astype(int)
+    x, y, z = table[:, 3], table[:, 4], table[:, 5]
+    one = np.ones_like(x)
+    if comp.max() <= 2:  # 2D: ux, uy, θz
+        columns = [
+            np.where(comp == 0, one, 0.0),
+            np.where(comp == 1, one, 0.0),
+            np.select([comp == 0, comp == 1], [-y, x], one),
+        ]
+    else:  # 3D: ux, uy, uz, θx, θy, θz; rotation ω gives u = ω × r, θ = ω.
+        columns = [np.where(comp == c, one, 0.0) for c in range(3)]
+        for axis, (ua, ub) in enumerate([(-z, y), (z, -x), (-y, x)]):
+            # ω = e_axis: u = e_axis × r, nonzero on the two other translations.
+            others = [c for c in range(3) if c != axis]
+            u = np.select([comp == others[0], comp == others[1], comp == 3 + axis], [ua, ub, one], 0.0)
+            columns.append(u)
+    return np.column_stack(columns)
+
+
+def make_solver(method: str, tol: float, max_iter: int, directory: Path | None = None):
+    if method == "superlu":
+        return SuperLUEvery()
+    dof_map = directory / "dofs.csv" if directory is not None else None
+    use_map = method == "pyamg" and dof_map is not None and dof_map.is_file()
+    return PreconditionedCG(method, tol, max_iter, dof_map if use_map else None)
 
 
 # ------------------------------------------------------------------------------------ main
@@ -221,7 +256,7 @@ def peak_rss_mib() -> float:
 
 
 def replay(directory: Path, method: str, tol: float, max_iter: int, max_systems: int | None, table: bool) -> dict:
-    solver = make_solver(method, tol, max_iter)
+    solver = make_solver(method, tol, max_iter, directory)
     per_system = []
     setup_s = io_s = 0.0
     n = 0
