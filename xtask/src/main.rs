@@ -178,8 +178,8 @@ struct Row {
     status: String,
 }
 
-fn bench(problem: &str, args: &[String]) -> Result<(), String> {
-    let opts = parse_bench(args)?;
+/// Builds `crack` in release mode; returns the path of the binary.
+fn build_crack() -> Result<PathBuf, String> {
     let status = cargo()
         .args(["build", "--release", "-p", "crack-driver", "--bin", "crack"])
         .status()
@@ -187,7 +187,12 @@ fn bench(problem: &str, args: &[String]) -> Result<(), String> {
     if !status.success() {
         return Err("building crack failed".into());
     }
-    let crack = root().join("target/release/crack");
+    Ok(root().join("target/release/crack"))
+}
+
+fn bench(problem: &str, args: &[String]) -> Result<(), String> {
+    let opts = parse_bench(args)?;
+    let crack = build_crack()?;
     let dir = root().join("results").join(problem);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let max_steps = opts

@@ -43,7 +43,7 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::{Row, cargo, json_num, parse_row, root};
+use crate::{Row, json_num, parse_row, root};
 
 const STEPS: [&str; 7] = ["table1", "table2", "p0", "fig2-3", "pa", "pb", "cracks"];
 
@@ -185,15 +185,8 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
         .trim_end()
         .to_string();
     let start = Instant::now();
-    let status = cargo()
-        .args(["build", "--release", "-p", "crack-driver", "--bin", "crack"])
-        .status()
-        .map_err(|e| format!("cannot run cargo: {e}"))?;
-    if !status.success() {
-        return Err("building crack failed".into());
-    }
     let r = Repro {
-        crack: root().join("target/release/crack"),
+        crack: crate::build_crack()?,
         quick,
         sizes: if quick { &QUICK } else { &FULL },
         out: if quick {

@@ -258,11 +258,12 @@ impl State {
         }
     }
 
-    /// The unit load f^el of the current intact bonds (cached between breaks).
-    fn load(&mut self, problem: &Problem) -> &[f64] {
-        self.load
-            .get_or_insert_with(|| problem.load(&self.intact))
-            .as_slice()
+    /// Fills `load` with the unit load f^el of the current intact bonds if a break
+    /// invalidated it.
+    fn ensure_load(&mut self, problem: &Problem) {
+        if self.load.is_none() {
+            self.load = Some(problem.load(&self.intact));
+        }
     }
 
     /// Breaks bond `b` at solved step `step`; `Err(reason)` when the specimen failed.
@@ -600,19 +601,20 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     let mut monotonic_level = 0.0f64;
     let mut first_lambda = None;
     while steps < config.loading.max_steps {
-        let f = state.load(&problem).to_vec();
+        state.ensure_load(&problem);
+        let f = state.load.as_deref().expect("filled above");
         let change = (steps > 0).then_some(state.pending.as_slice());
         if let Some(dir) = &options.dump_systems {
-            dump_system(dir, steps, &state.k, change, &f)?;
+            dump_system(dir, steps, &state.k, change, f)?;
         }
         let info = match certifier.as_mut() {
             Some(c) => {
                 c.refresh(&problem, &state.k);
                 let intact = &state.intact;
                 let mut accept = |cert: &Certificate<'_>| c.accepts(&problem, intact, cert);
-                solver.solve_certified(&state.k, &f, change, &mut u, &mut accept)
+                solver.solve_certified(&state.k, f, change, &mut u, &mut accept)
             }
-            None => solver.solve(&state.k, &f, change, &mut u),
+            None => solver.solve(&state.k, f, change, &mut u),
         }
         .with_context(|| format!("solving system {steps}"))?;
         certified_steps += usize::from(info.stopped_early);

@@ -500,9 +500,9 @@ impl SequenceSolver {
         let res = match strategy {
             Strategy::Pcg => {
                 // The first system's Lanczos coefficients give λ_min(M⁻¹K⁰) (no vectors).
-                self.lanczos.clear(n);
-                self.lanczos.v_limit = Some(0);
                 if first {
+                    self.lanczos.clear(n);
+                    self.lanczos.v_limit = Some(0);
                     self.lanczos.alpha.reserve(max_iter.min(1 << 16));
                     self.lanczos.beta.reserve(max_iter.min(1 << 16));
                 }

@@ -464,27 +464,8 @@ impl UpdatableCholesky {
             return Err(UpdownError::NoFactor);
         }
         let t0 = Instant::now();
+        self.check_change(change)?;
         let m = change.dofs.len();
-        if change.block.len() != m * m {
-            return Err(UpdownError::DimensionMismatch {
-                what: "change block",
-                expected: m * m,
-                got: change.block.len(),
-            });
-        }
-        if let Some(&d) = change.dofs.iter().find(|&&d| d as usize >= self.n) {
-            return Err(UpdownError::DimensionMismatch {
-                what: "change dof bound",
-                expected: self.n,
-                got: d as usize,
-            });
-        }
-        if let Some(index) = change.block.iter().position(|v| !v.is_finite()) {
-            return Err(UpdownError::NonFinite {
-                what: "change block",
-                index,
-            });
-        }
         if m == 0 {
             return Ok(());
         }
@@ -725,21 +706,8 @@ impl UpdatableCholesky {
         u: &mut [f64],
     ) -> Result<(), UpdownError> {
         self.check_solve(u.len(), "solution")?;
+        self.check_change(change)?;
         let m = change.dofs.len();
-        if change.block.len() != m * m {
-            return Err(UpdownError::DimensionMismatch {
-                what: "change block",
-                expected: m * m,
-                got: change.block.len(),
-            });
-        }
-        self.check_sparse(&change.dofs, m)?;
-        if let Some(index) = change.block.iter().position(|v| !v.is_finite()) {
-            return Err(UpdownError::NonFinite {
-                what: "change block",
-                index,
-            });
-        }
         // b = sym(B) u[dofs]; the buffer only grows for blocks larger than any before.
         let mut rhs = std::mem::take(&mut self.work.rhs);
         rhs.clear();
@@ -788,6 +756,32 @@ impl UpdatableCholesky {
                 what,
                 expected: self.n,
                 got: len,
+            });
+        }
+        Ok(())
+    }
+
+    /// A square, finite block on dofs below `n`.
+    fn check_change(&self, change: &SymBlock) -> Result<(), UpdownError> {
+        let m = change.dofs.len();
+        if change.block.len() != m * m {
+            return Err(UpdownError::DimensionMismatch {
+                what: "change block",
+                expected: m * m,
+                got: change.block.len(),
+            });
+        }
+        if let Some(&d) = change.dofs.iter().find(|&&d| d as usize >= self.n) {
+            return Err(UpdownError::DimensionMismatch {
+                what: "change dof bound",
+                expected: self.n,
+                got: d as usize,
+            });
+        }
+        if let Some(index) = change.block.iter().position(|v| !v.is_finite()) {
+            return Err(UpdownError::NonFinite {
+                what: "change block",
+                index,
             });
         }
         Ok(())
