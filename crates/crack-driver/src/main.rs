@@ -12,6 +12,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use crack_driver::config::{Algorithm, RunConfig};
 use crack_driver::run::{RunOptions, SolverChoice};
@@ -56,6 +57,10 @@ enum Command {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Also analyse the Cholesky factor of K under AMD and nested dissection
+        /// (symbolic only: nnz(L), memory, flops).
+        #[arg(long)]
+        factor: bool,
     },
     /// Print the configuration of a problem as TOML (a starting point for --config).
     Config {
@@ -175,6 +180,10 @@ struct RunArgs {
     /// With --certify: relative accuracy of each step's load factor.
     #[arg(long, default_value_t = crack_driver::certify::DEFAULT_LOAD_TOLERANCE)]
     certify_load_tol: f64,
+    /// Fill-reducing ordering of the direct-update factor: amd, nd (METIS nested
+    /// dissection) or auto (the one with the cheaper factorisation).
+    #[arg(long, default_value = "auto")]
+    ordering: String,
 }
 
 fn load_config(p: &ProblemArgs) -> anyhow::Result<RunConfig> {
@@ -219,10 +228,14 @@ fn init_logging(quiet: bool) {
 
 fn real_main(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Mesh { problem, json } => {
+        Command::Mesh {
+            problem,
+            json,
+            factor,
+        } => {
             init_logging(json);
             let config = load_config(&problem)?;
-            let summary = crack_driver::run::mesh_summary(&config)?;
+            let summary = crack_driver::run::mesh_summary(&config, factor)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
@@ -298,6 +311,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 quiet,
                 certify,
                 certify_load_tol,
+                ordering,
             } = *args;
             init_logging(quiet || json);
             let mut config = load_config(&problem)?;
@@ -321,6 +335,9 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             }
             config.validate()?;
             let solver: SolverChoice = solver.parse()?;
+            let ordering = krylov_recycle::FillOrdering::parse(&ordering).with_context(|| {
+                format!("unknown ordering `{ordering}` (expected amd, nd or auto)")
+            })?;
             let out = match (out, &resume) {
                 (Some(o), Some(r)) if &o != r => anyhow::bail!(
                     "--out {} differs from --resume {}: a resumed run keeps writing to its own file",
@@ -346,6 +363,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 quiet: quiet || json,
                 certify,
                 certify_load_tol,
+                ordering,
             };
             let summary = crack_driver::run::run(&config, &options)?;
             if json {

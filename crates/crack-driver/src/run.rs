@@ -24,7 +24,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use krylov_recycle::{
-    Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
+    Certificate, CsrMatrix, FillOrdering, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
 };
 use serde::Serialize;
 
@@ -89,6 +89,8 @@ pub struct RunOptions {
     pub certify: bool,
     /// Relative accuracy of the load factor a certified step needs.
     pub certify_load_tol: f64,
+    /// Fill-reducing ordering of the updatable Cholesky factor (`direct-update`, `auto`).
+    pub ordering: FillOrdering,
 }
 
 impl RunOptions {
@@ -109,6 +111,7 @@ impl RunOptions {
             quiet: true,
             certify: false,
             certify_load_tol: crate::certify::DEFAULT_LOAD_TOLERANCE,
+            ordering: FillOrdering::Auto,
         }
     }
 
@@ -116,6 +119,7 @@ impl RunOptions {
         let mut p = Params {
             strategy: self.solver.0,
             threads: self.threads.max(1),
+            ordering: self.ordering,
             ..Params::default()
         };
         p.xi = self.xi.unwrap_or(DEFAULT_XI);
@@ -148,13 +152,33 @@ pub struct MeshSummary {
     pub mean_connectivity: f64,
     pub mesh_s: f64,
     pub assembly_s: f64,
+    /// With `factor`: the sparse Cholesky factor of the free-dof stiffness under each
+    /// fill-reducing ordering (symbolic analysis only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub factor: Vec<FactorSummary>,
 }
 
-/// Builds the problem and reports its matrix features.
+/// Size of the Cholesky factor of `K` under one ordering.
+#[derive(Debug, Clone, Serialize)]
+pub struct FactorSummary {
+    pub ordering: String,
+    pub nnz_l: usize,
+    /// nnz(L) / nnz of the lower triangle of K.
+    pub fill_factor: f64,
+    /// Memory of the factor (values, as stored, and indices).
+    pub bytes: u64,
+    /// Σ c_j² over the column counts: the numeric factorisation's multiply-adds.
+    pub factor_flops: f64,
+    /// Seconds of the ordering and symbolic analysis.
+    pub analysis_s: f64,
+}
+
+/// Builds the problem and reports its matrix features; with `factor`, also the Cholesky
+/// factor sizes under AMD and nested dissection.
 ///
 /// # Errors
-/// Invalid configuration or mesh.
-pub fn mesh_summary(config: &RunConfig) -> anyhow::Result<MeshSummary> {
+/// Invalid configuration or mesh; a failed symbolic analysis.
+pub fn mesh_summary(config: &RunConfig, factor: bool) -> anyhow::Result<MeshSummary> {
     let problem = Problem::build(config)?;
     let t = Instant::now();
     let intact = vec![true; problem.lattice.bonds.len()];
@@ -177,7 +201,32 @@ pub fn mesh_summary(config: &RunConfig) -> anyhow::Result<MeshSummary> {
         mean_connectivity: 2.0 * problem.lattice.bonds.len() as f64 / n as f64,
         mesh_s: problem.mesh_s,
         assembly_s,
+        factor: if factor {
+            factor_summaries(&k)?
+        } else {
+            Vec::new()
+        },
     })
+}
+
+fn factor_summaries(k: &CsrMatrix) -> anyhow::Result<Vec<FactorSummary>> {
+    let lower = (k.values.len() + k.nrows) / 2;
+    [FillOrdering::Amd, FillOrdering::NestedDissection]
+        .into_iter()
+        .map(|ordering| {
+            let t = Instant::now();
+            let e = krylov_recycle::auto::estimate_factor(k, ordering)
+                .map_err(|e| anyhow::anyhow!("symbolic analysis ({ordering}): {e}"))?;
+            Ok(FactorSummary {
+                ordering: ordering.name().to_string(),
+                nnz_l: e.nnz_l,
+                fill_factor: e.nnz_l as f64 / lower as f64,
+                bytes: e.bytes,
+                factor_flops: e.factor_flops,
+                analysis_s: t.elapsed().as_secs_f64(),
+            })
+        })
+        .collect()
 }
 
 /// What a run did.
@@ -507,6 +556,9 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         solver_name = meta.solver.clone();
         if let Some(t) = extra("tol").and_then(|t| t.parse().ok()) {
             params.tol = t;
+        }
+        if let Some(o) = extra("ordering").and_then(|o| FillOrdering::parse(o)) {
+            params.ordering = o;
         }
         (stored, Some(writer), resumed.steps)
     } else {
@@ -860,6 +912,7 @@ fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
         extra: vec![
             ("tol".into(), params.tol.to_string()),
             ("threads".into(), params.threads.to_string()),
+            ("ordering".into(), params.ordering.name().into()),
             ("certify".into(), options.certify.to_string()),
             (
                 "certify_load_tol".into(),

@@ -4,7 +4,8 @@
 //! symbolic analysis of `K` alone — no numeric work is done to decide.
 //!
 //! # The rule
-//! The pattern is analysed as [`crate::updown`] would (AMD ordering, supernodal), which
+//! The pattern is analysed as [`crate::updown`] would (`Params::ordering`, by default the
+//! cheaper of AMD and METIS nested dissection; supernodal), which
 //! gives, per supernode of width `w` with `h` rows below it, the exact factor size
 //! `nnz(L) = Σ w(w+1)/2 + w·h` and column counts `c = w − i + h`, `i < w`.
 //!
@@ -12,35 +13,41 @@
 //!    supernode blocks, `len_val ≥ nnz(L)`) plus `8·Σ h` bytes of row indices; if that
 //!    exceeds the budget (`AutoParams::memory_budget`, default half of `MemTotal` in
 //!    `/proc/meminfo`, 8 GiB if unreadable), Krylov is chosen.
-//! 2. **Cost** (flops, per system, over `S = AutoParams::expected_systems` systems):
-//!    - direct: `Σ c² / S` (the numeric factorisation, amortised) `+ 4·nnz(L)` (forward
-//!      and backward solve) `× 1.15` (an up/downdate of a removed bond costs about 0.15
-//!      of a solve, measured in [`crate::updown`]);
-//!    - Krylov: `it × (4·nnz(K) + 14·n + 4·r·n)` — SpMV and IC(ξ) triangular solves
-//!      (`nnz(L_IC) ≈ nnz(K)` at the default ξ), the vector updates and the projector
-//!      with `r = 32` recycled vectors — with `it` the assumed deflated iteration count
-//!      (`AutoParams::krylov_iterations`, default `4·n^{1/4}`: 37 at `n = 7 200`, between
-//!      the averages of adaptive (22) and explicit (63) SRKS on the crack sequence of
-//!      `tests/adaptive.rs` at `tol = 1e-8`), plus the undeflated first solve (`3·it`
-//!      iterations) amortised over `S`.
+//! 2. **Cost** (seconds per system, over `S = AutoParams::expected_systems` systems),
+//!    from two machine constants of `AutoParams`: the dense rate of the numeric
+//!    factorisation `F` (`factor_rate`, multiply-adds per second) and the memory
+//!    bandwidth `B` (`bandwidth`, bytes per second) of the memory-bound kernels:
+//!    - direct: `Σ c² / (F·S)` (the numeric factorisation, amortised) `+ 1.4 · 24·nnz(L)
+//!      / B` — a forward and a backward solve read the factor's values and row indices
+//!      (12 B per entry each), and absorbing the removed bond in the factor adds 0.4 of
+//!      that (measured: 2.9 s per step on PB, 0.065 s on PA);
+//!    - Krylov: `it × (12·nnz(K) + 24·nnz(L_IC) + 16·r·n + 80·n) / B` — SpMV, the
+//!      IC(ξ) forward and backward solves, the projector with `r = 32` recycled vectors
+//!      and ten vector sweeps — with `nnz(L_IC) = 0.45·(10⁻³/ξ)^0.45 · nnz(K)` (a fit of
+//!      the measured IC sizes: 0.45 at ξ = 10⁻³ and 2.7 at 10⁻⁵ on P0, 3.8 at 10⁻⁵ on PB)
+//!      and `it` the assumed deflated iteration count (`AutoParams::krylov_iterations`,
+//!      default `4·n^{1/4}`: 37 at `n = 7 200`, between the averages of adaptive (22)
+//!      and explicit (63) SRKS on the crack sequence of `tests/adaptive.rs` at
+//!      `tol = 1e-8`; 99 on PB, where srks-adaptive measured 44 after a first solve of
+//!      160), plus the undeflated first solve (`3·it` iterations) amortised over `S`.
 //!
 //!    Direct is kept unless Krylov is cheaper by the factor `AutoParams::direct_bias`.
 //!
-//! In 2D `nnz(L) ≈ 5–6·nnz(K)` and direct wins at any practical size; in 3D the factor
-//! grows like `n^{4/3}` and the memory rule takes over. The returned reason states nnz(L),
-//! the memory against the budget and both estimates, for logs.
+//! In 2D `nnz(L) ≈ 5–6·nnz(K)` and direct wins at any practical size. In 3D the factor
+//! grows like `n^{4/3}` (with nested dissection; faster with AMD) and the memory rule
+//! takes over on big lattices; PB (381 000 dofs) still fits a 12 GiB budget with nested
+//! dissection (7.9 GiB) and direct is ~10× cheaper per system than srks-adaptive there.
+//! The returned reason states nnz(L), the ordering, the memory against the budget and both
+//! estimates, for logs.
 //!
 //! # Commentary
 //! The symbolic analysis is repeated by `UpdatableCholesky::new` when direct is chosen;
 //! it is a small fraction of the numeric factorisation (AMD plus the elimination tree).
 
-use faer::sparse::SymbolicSparseColMatRef;
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
-};
+use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 
 use crate::csr::CsrMatrix;
+use crate::ordering::FillOrdering;
 #[cfg(doc)]
 use crate::params::AutoParams;
 use crate::params::{Params, Strategy};
@@ -54,42 +61,36 @@ pub struct FactorEstimate {
     pub bytes: u64,
     /// Flops of the numeric factorisation, `Σ_j c_j²`.
     pub factor_flops: f64,
+    /// The ordering analysed ([`FillOrdering::Amd`] or [`FillOrdering::NestedDissection`]).
+    pub ordering: FillOrdering,
 }
 
-/// Symbolic supernodal analysis (AMD) of the pattern of `k`.
+/// Symbolic supernodal analysis of the pattern of `k` with `ordering` (see
+/// [`crate::ordering`]).
 ///
 /// # Errors
-/// A message when faer's analysis fails (index overflow, out of memory).
-pub fn estimate_factor(k: &CsrMatrix) -> Result<FactorEstimate, String> {
+/// A message when METIS or faer's analysis fails (index overflow, out of memory).
+pub fn estimate_factor(k: &CsrMatrix, ordering: FillOrdering) -> Result<FactorEstimate, String> {
     let n = k.nrows;
     // A symmetric pattern: the CSR rows are the columns of the same matrix.
     let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
-    let a = SymbolicSparseColMatRef::new_checked(n, n, &k.row_ptr, None, &row_idx);
-    let params = CholeskySymbolicParams {
-        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-        ..Default::default()
-    };
-    let sym = factorize_symbolic_cholesky(a, faer::Side::Lower, SymmetricOrdering::Amd, params)
-        .map_err(|e| format!("{e:?}"))?;
-    let len_val = sym.len_val();
-    let SymbolicCholeskyRaw::Supernodal(s) = sym.raw() else {
+    let a = crate::ordering::analyse(n, &k.row_ptr, &row_idx, ordering)?;
+    let len_val = a.symbolic.len_val();
+    let SymbolicCholeskyRaw::Supernodal(s) = a.symbolic.raw() else {
         return Err("faer returned a simplicial analysis".into());
     };
-    let (mut nnz_l, mut idx, mut flops) = (0usize, 0usize, 0.0f64);
+    let (mut nnz_l, mut idx) = (0usize, 0usize);
     for j in 0..s.n_supernodes() {
         let w = s.supernode_end()[j] - s.supernode_begin()[j];
         let h = s.supernode(j).pattern().len();
         nnz_l += w * (w + 1) / 2 + w * h;
         idx += h;
-        for i in 0..w {
-            let c = (w - i + h) as f64;
-            flops += c * c;
-        }
     }
     Ok(FactorEstimate {
         nnz_l,
         bytes: 8 * (len_val as u64 + idx as u64 + n as u64),
-        factor_flops: flops,
+        factor_flops: a.factor_flops,
+        ordering: a.used,
     })
 }
 
@@ -113,7 +114,7 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
         s => s,
     };
     let budget = ap.memory_budget.unwrap_or_else(default_memory_budget);
-    let est = match estimate_factor(k) {
+    let est = match estimate_factor(k, params.ordering) {
         Ok(e) => e,
         Err(e) => {
             return (
@@ -126,9 +127,10 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
         return (
             krylov,
             format!(
-                "{}: nnz(L) = {} needs {}, over the memory budget of {}",
+                "{}: nnz(L) = {} ({} ordering) needs {}, over the memory budget of {}",
                 krylov.name(),
                 est.nnz_l,
+                est.ordering,
                 human(est.bytes),
                 human(budget)
             ),
@@ -136,12 +138,15 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
     }
     let n = k.nrows as f64;
     let systems = ap.expected_systems.max(1) as f64;
-    let direct = est.factor_flops / systems + 1.15 * 4.0 * est.nnz_l as f64;
+    let direct = est.factor_flops / (ap.factor_rate * systems)
+        + 1.4 * 24.0 * est.nnz_l as f64 / ap.bandwidth;
     let it = ap
         .krylov_iterations
         .unwrap_or_else(|| 4.0 * n.powf(0.25))
         .max(1.0);
-    let per_iter = 4.0 * k.nnz() as f64 + 14.0 * n + 4.0 * 32.0 * n;
+    let nnz_k = k.nnz() as f64;
+    let nnz_ic = ic_fill(params.xi) * nnz_k;
+    let per_iter = (12.0 * nnz_k + 24.0 * nnz_ic + 16.0 * 32.0 * n + 80.0 * n) / ap.bandwidth;
     let iterative = it * per_iter * (1.0 + 3.0 / systems);
     let (strategy, verdict) = if iterative < ap.direct_bias * direct {
         (krylov, "Krylov is cheaper")
@@ -151,11 +156,12 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
     (
         strategy,
         format!(
-            "{}: nnz(L) = {} needs {}, within the memory budget of {}; \
-             per system {verdict}: direct {:.3e} flops vs Krylov {:.3e} flops \
+            "{}: nnz(L) = {} ({} ordering) needs {}, within the memory budget of {}; \
+             per system {verdict}: direct {:.3} s vs Krylov {:.3} s \
              ({:.0} iterations assumed, {} systems)",
             strategy.name(),
             est.nnz_l,
+            est.ordering,
             human(est.bytes),
             human(budget),
             direct,
@@ -164,6 +170,14 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
             ap.expected_systems
         ),
     )
+}
+
+/// Estimated `nnz(L_IC) / nnz(K)` of IC(ξ) on a lattice stiffness (see the module docs).
+fn ic_fill(xi: f64) -> f64 {
+    if !crate::kernels::positive(xi) {
+        return 10.0;
+    }
+    (0.45 * (1e-3 / xi).powf(0.45)).clamp(0.05, 10.0)
 }
 
 /// `1536` → `"1.5 KiB"`.

@@ -1,6 +1,8 @@
 //! Solver parameters ([`Params`], [`Strategy`], [`StopRule`], [`AdaptiveParams`],
 //! [`AutoParams`]) and the per-solve report ([`SolveInfo`]).
 
+use crate::ordering::FillOrdering;
+
 /// Which algorithm the sequence solver runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Strategy {
@@ -135,6 +137,13 @@ pub struct AutoParams {
     pub direct_bias: f64,
     /// Strategy used when Krylov is chosen. Default [`Strategy::SrksAdaptive`].
     pub krylov: Strategy,
+    /// Multiply-adds per second of the numeric sparse Cholesky factorisation (dense
+    /// supernodal kernels). Default `3e10` (faer, one core of this project's 2-core
+    /// AVX-512 test machine: 6.1·10¹² in 200 s on PB).
+    pub factor_rate: f64,
+    /// Bytes per second of the memory-bound kernels (triangular solves, SpMV). Default
+    /// `1e10` (one core of the same machine).
+    pub bandwidth: f64,
 }
 
 impl Default for AutoParams {
@@ -145,6 +154,8 @@ impl Default for AutoParams {
             krylov_iterations: None,
             direct_bias: 1.0,
             krylov: Strategy::SrksAdaptive,
+            factor_rate: 3e10,
+            bandwidth: 1e10,
         }
     }
 }
@@ -205,6 +216,11 @@ pub struct Params {
     pub adaptive: AdaptiveParams,
     /// [`Strategy::Auto`] cost model. Default [`AutoParams::default`].
     pub auto: AutoParams,
+    /// Fill-reducing ordering of the updatable Cholesky factor ([`Strategy::DirectUpdate`]
+    /// and the estimate of [`Strategy::Auto`]; [`Strategy::Direct`], faer's own solver as
+    /// a baseline, always uses AMD). Default
+    /// [`FillOrdering::Auto`]: the cheaper of AMD and METIS nested dissection.
+    pub ordering: FillOrdering,
     /// SRKS variants: memory for the Lanczos vectors of the first system (Algorithm 3
     /// needs them to form the Ritz vectors). Past it, the Ritz pairs are those of the
     /// first `lanczos_memory_mib / (8 n)` steps. Default 2048 MiB (P0 records all its
@@ -231,6 +247,7 @@ impl Default for Params {
             max_recycled: None,
             adaptive: AdaptiveParams::default(),
             auto: AutoParams::default(),
+            ordering: FillOrdering::Auto,
             lanczos_memory_mib: 2048,
             certify_safety: 0.5,
         }

@@ -24,7 +24,7 @@ use crate::pcg::{
 };
 use crate::ritz::{RitzSelection, ritz_values, select_ritz};
 use crate::srks::Projector;
-use crate::updown::{UpdatableCholesky, UpdownError};
+use crate::updown::{UpdatableCholesky, UpdownError, UpdownParams};
 
 type Observer = Box<dyn FnMut(usize, f64) + Send>;
 
@@ -385,7 +385,14 @@ impl SequenceSolver {
             let t = Instant::now();
             match self.updatable.as_mut() {
                 Some(c) if c.n() == k.nrows => c.refactor(k).map_err(updown_error)?,
-                _ => self.updatable = Some(UpdatableCholesky::new(k).map_err(updown_error)?),
+                _ => {
+                    let up = UpdownParams {
+                        ordering: self.params.ordering,
+                        ..UpdownParams::default()
+                    };
+                    self.updatable =
+                        Some(UpdatableCholesky::with_params(k, up).map_err(updown_error)?);
+                }
             }
             info.precond_s = t.elapsed().as_secs_f64();
             info.recomputed_projector = true;

@@ -121,14 +121,11 @@ use std::time::Instant;
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltError;
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
-    factorize_symbolic_cholesky,
-};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, SymbolicCholeskyRaw};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, MatMut, Par, Side};
 
+use crate::ordering::{self, FillOrdering};
 use crate::{CsrMatrix, SymBlock};
 
 /// Why a factorisation, update or solve failed.
@@ -173,6 +170,9 @@ pub struct UpdownParams {
     /// they are round-off of the null space (the rigid-body modes of a beam) and keeping
     /// them would only lengthen the sweep.
     pub eig_drop: f64,
+    /// Fill-reducing ordering of the factor. Default [`FillOrdering::Auto`] (the cheaper
+    /// of AMD and METIS nested dissection; see [`crate::ordering`]).
+    pub ordering: FillOrdering,
 }
 
 impl Default for UpdownParams {
@@ -180,6 +180,7 @@ impl Default for UpdownParams {
         Self {
             min_pivot_ratio: 1e-12,
             eig_drop: 1e-13,
+            ordering: FillOrdering::Auto,
         }
     }
 }
@@ -194,6 +195,9 @@ pub struct UpdownStats {
     pub nnz_l: usize,
     /// Number of supernodes.
     pub supernodes: usize,
+    /// The ordering the last symbolic analysis used ([`FillOrdering::Amd`] or
+    /// [`FillOrdering::NestedDissection`]).
+    pub ordering: FillOrdering,
     /// Changes absorbed since the last (re)factorisation.
     pub updates_since_refactor: usize,
     /// Sum of the ranks of those changes (rank-1 sweeps done).
@@ -231,6 +235,7 @@ pub struct UpdatableCholesky {
     row_idx: Vec<usize>,
     perm_fwd: Vec<usize>,
     perm_inv: Vec<usize>,
+    ordering_used: FillOrdering,
     mem: MemBuffer,
     scratch: kernel::Scratch,
     work: solve::Work,
@@ -322,7 +327,8 @@ impl UpdatableCholesky {
         let t0 = Instant::now();
         let col_ptr = k.row_ptr.clone();
         let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
-        let (symbolic, layout, perm_fwd, perm_inv) = analyse(k.nrows, &col_ptr, &row_idx)?;
+        let (symbolic, layout, perm_fwd, perm_inv, ordering_used) =
+            analyse(k.nrows, &col_ptr, &row_idx, params.ordering)?;
         let symbolic_seconds = t0.elapsed().as_secs_f64();
         let mut this = Self {
             n: k.nrows,
@@ -335,6 +341,7 @@ impl UpdatableCholesky {
             row_idx,
             perm_fwd,
             perm_inv,
+            ordering_used,
             scratch: kernel::Scratch::default(),
             work: solve::Work::default(),
             valid: false,
@@ -396,6 +403,7 @@ impl UpdatableCholesky {
             n,
             nnz_l,
             supernodes: sym.n_supernodes(),
+            ordering: self.ordering_used,
             symbolic_seconds: 0.0,
             numeric_seconds: t0.elapsed().as_secs_f64(),
             ..UpdownStats::default()
@@ -436,11 +444,13 @@ impl UpdatableCholesky {
             self.n = k.nrows;
             self.col_ptr = k.row_ptr.clone();
             self.row_idx = k.col_idx.iter().map(|&c| c as usize).collect();
-            let (symbolic, layout, fwd, inv) = analyse(self.n, &self.col_ptr, &self.row_idx)?;
+            let (symbolic, layout, fwd, inv, used) =
+                analyse(self.n, &self.col_ptr, &self.row_idx, self.params.ordering)?;
             self.symbolic = symbolic;
             self.layout = layout;
             self.perm_fwd = fwd;
             self.perm_inv = inv;
+            self.ordering_used = used;
             self.values = vec![0.0; self.symbolic.len_val()];
             self.alloc_workspace()?;
             symbolic_seconds = t0.elapsed().as_secs_f64();
@@ -857,25 +867,18 @@ type Analysis = (
     kernel::Layout,
     Vec<usize>,
     Vec<usize>,
+    FillOrdering,
 );
 
-/// AMD ordering and supernodal symbolic analysis of a validated pattern.
-fn analyse(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, UpdownError> {
-    let a = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
-    let params = CholeskySymbolicParams {
-        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-        ..Default::default()
-    };
-    let symbolic = factorize_symbolic_cholesky(a, Side::Lower, SymmetricOrdering::Amd, params)
-        .map_err(faer_err)?;
-    let (fwd, inv) = match symbolic.perm() {
-        Some(p) => {
-            let (f, i) = p.arrays();
-            (f.to_vec(), i.to_vec())
-        }
-        None => ((0..n).collect(), (0..n).collect()),
-    };
-    let layout = match symbolic.raw() {
+/// Ordering and supernodal symbolic analysis of a validated pattern.
+fn analyse(
+    n: usize,
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    ordering: FillOrdering,
+) -> Result<Analysis, UpdownError> {
+    let a = ordering::analyse(n, col_ptr, row_idx, ordering).map_err(UpdownError::Faer)?;
+    let layout = match a.symbolic.raw() {
         SymbolicCholeskyRaw::Supernodal(s) => kernel::Layout::new(s).map_err(UpdownError::Faer)?,
         SymbolicCholeskyRaw::Simplicial(_) => {
             return Err(UpdownError::Faer(
@@ -883,5 +886,5 @@ fn analyse(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, U
             ));
         }
     };
-    Ok((symbolic, layout, fwd, inv))
+    Ok((a.symbolic, layout, a.fwd, a.inv, a.used))
 }

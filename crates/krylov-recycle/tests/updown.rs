@@ -14,8 +14,8 @@ use faer::linalg::solvers::SolveCore;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, MatMut, Side};
 use krylov_recycle::updown::synthetic::{self, Lattice2d};
-use krylov_recycle::updown::{UpdatableCholesky, UpdownError};
-use krylov_recycle::{CsrMatrix, SymBlock};
+use krylov_recycle::updown::{UpdatableCholesky, UpdownError, UpdownParams};
+use krylov_recycle::{CsrMatrix, FillOrdering, SymBlock};
 
 /// xorshift64*: a seeded generator so the tests need no rand API.
 struct Rng(u64);
@@ -163,12 +163,26 @@ fn factor_diff(a: &UpdatableCholesky, b: &UpdatableCholesky) -> f64 {
 
 #[test]
 fn many_removals_match_fresh_factor() {
+    many_removals_match_fresh_factor_with(FillOrdering::Amd);
+}
+
+#[test]
+fn many_removals_match_fresh_factor_with_nested_dissection() {
+    many_removals_match_fresh_factor_with(FillOrdering::NestedDissection);
+}
+
+fn many_removals_match_fresh_factor_with(ordering: FillOrdering) {
     let lat = synthetic::beam_lattice_2d(24, 20, 3);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut rng = Rng(0x1234_5678);
     let b: Vec<f64> = (0..n).map(|_| rng.f64()).collect();
-    let mut chol = UpdatableCholesky::new(&k).unwrap();
+    let params = UpdownParams {
+        ordering,
+        ..UpdownParams::default()
+    };
+    let mut chol = UpdatableCholesky::with_params(&k, params).unwrap();
+    assert_eq!(chol.stats().ordering, ordering);
     let mut alive = vec![true; lat.elements.len()];
     for step in 0..60 {
         let e = pick_removal(&lat, &mut alive, &mut rng);
@@ -182,8 +196,8 @@ fn many_removals_match_fresh_factor() {
             "step {step}: relative solve error {err:e} > 1e-10"
         );
         if step % 10 == 9 {
-            // Same pattern (explicit zeros kept), so AMD gives the same ordering.
-            let fresh = UpdatableCholesky::new(&k).unwrap();
+            // Same pattern (explicit zeros kept), so the ordering is the same.
+            let fresh = UpdatableCholesky::with_params(&k, params).unwrap();
             assert_eq!(fresh.permutation(), chol.permutation());
             let d = factor_diff(&chol, &fresh);
             assert!(
