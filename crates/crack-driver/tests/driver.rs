@@ -8,6 +8,7 @@ use std::process::Command;
 use crack_driver::config::{Algorithm, RunConfig};
 use crack_driver::results::read_results;
 use crack_driver::run::{RunOptions, SolverChoice, run};
+use krylov_recycle::FillOrdering;
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("crack-driver-tests-{}", std::process::id()));
@@ -182,6 +183,10 @@ fn cli_rejects_bad_input_with_clear_messages() {
         ),
         (vec!["mesh", "--cells", "0,4"], "cells"),
         (vec!["mesh", "--disorder", "1.5"], "problem.disorder"),
+        (
+            vec!["run", "--ordering", "rcm", "--out", "x.h5"],
+            "unknown ordering `rcm`",
+        ),
     ];
     for (args, needle) in cases {
         let out = crack().args(&args).output().unwrap();
@@ -459,4 +464,64 @@ fn dumped_dof_map_gives_the_rigid_body_modes() {
         }
     }
     assert!(checked > 100, "{checked}");
+}
+
+#[test]
+fn direct_update_follows_direct_in_3d_with_either_ordering() {
+    let mut config = RunConfig::builtin("pb").unwrap();
+    config.scale_cells(&[6, 6, 6]).unwrap();
+    config.loading.max_steps = 15;
+    let reference = tmp("pb-direct.h5");
+    run_with(&config, "direct", &reference);
+    let (_, _, ref_steps, _) = read_results(&reference).unwrap();
+    assert_eq!(ref_steps.len(), 15);
+    for ordering in [FillOrdering::Amd, FillOrdering::NestedDissection] {
+        let out = tmp(&format!("pb-direct-update-{ordering}.h5"));
+        let mut options = RunOptions::new("direct-update".parse().unwrap(), out.clone());
+        options.ordering = ordering;
+        let summary = run(&config, &options).unwrap();
+        assert!(summary.max_rel_residual <= 1e-10, "{ordering}: {summary:?}");
+        let (_, _, steps, _) = read_results(&out).unwrap();
+        let bonds = |s: &[crack_driver::results::StepRecord]| {
+            s.iter().map(|r| r.broken_bond).collect::<Vec<_>>()
+        };
+        assert_eq!(bonds(&steps), bonds(&ref_steps), "{ordering}");
+    }
+}
+
+#[test]
+fn mesh_factor_reports_both_orderings() {
+    let out = crack()
+        .args([
+            "mesh",
+            "--problem",
+            "pb",
+            "--cells",
+            "6,6,6",
+            "--factor",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let factor = v["factor"].as_array().expect("factor rows");
+    let names: Vec<&str> = factor
+        .iter()
+        .map(|f| f["ordering"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["amd", "nd"]);
+    let nnz_free = v["nnz_free"].as_u64().unwrap();
+    let free = v["free_dofs"].as_u64().unwrap();
+    for f in factor {
+        // L holds at least the lower triangle of K.
+        let nnz_l = f["nnz_l"].as_u64().unwrap();
+        assert!(nnz_l >= (nnz_free + free) / 2, "{f}");
+        assert!(f["bytes"].as_u64().unwrap() >= 8 * nnz_l, "{f}");
+        assert!(f["factor_flops"].as_f64().unwrap() > 0.0, "{f}");
+    }
 }

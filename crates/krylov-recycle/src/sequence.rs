@@ -386,8 +386,10 @@ impl SequenceSolver {
             match self.updatable.as_mut() {
                 Some(c) if c.n() == k.nrows => c.refactor(k).map_err(updown_error)?,
                 _ => {
+                    // A failed update is followed by a refactorisation, so no rollback.
                     let up = UpdownParams {
                         ordering: self.params.ordering,
+                        rollback: false,
                         ..UpdownParams::default()
                     };
                     self.updatable =

@@ -3,7 +3,8 @@
 //! simulation: `B = −Kₑ`, negative semi-definite, 6 × 6 of rank 3 in 2D).
 //!
 //! [`UpdatableCholesky`] factors `P K Pᵀ = L Lᵀ` once with faer's supernodal Cholesky
-//! (AMD ordering, sequential), then absorbs each change *in the factor*: `B` is split into
+//! (sequential; AMD or METIS nested-dissection ordering, by default whichever needs fewer
+//! flops, see [`crate::ordering`]), then absorbs each change *in the factor*: `B` is split into
 //! rank-1 terms `B = Σ_q σ_q v_q v_qᵀ` (eigen-decomposition, `σ_q = ±1`, near-zero
 //! eigenvalues dropped), and `L` is rewritten along the single elimination-tree path from
 //! the first changed column to the root, all terms in one sweep. Solves then use the
@@ -150,8 +151,9 @@ pub enum UpdownError {
     /// would need new fill. Refactor with a pattern that contains it.
     #[error("the change couples dof {dof} outside the factor's sparsity pattern; refactor")]
     PatternChange { dof: usize },
-    /// A previous [`UpdatableCholesky::refactor`] failed and left no usable factor.
-    #[error("no valid factor: the last refactorisation failed")]
+    /// A previous [`UpdatableCholesky::refactor`] failed, or an update failed without
+    /// rollback ([`UpdownParams::rollback`] off), and left no usable factor.
+    #[error("no valid factor: the last refactorisation or update failed; refactor")]
     NoFactor,
     /// faer reported a non-numerical failure (out of memory, index overflow).
     #[error("faer: {0}")]
@@ -173,6 +175,11 @@ pub struct UpdownParams {
     /// Fill-reducing ordering of the factor. Default [`FillOrdering::Auto`] (the cheaper
     /// of AMD and METIS nested dissection; see [`crate::ordering`]).
     pub ordering: FillOrdering,
+    /// Back up the columns an update overwrites, so that a refused downdate leaves the
+    /// factor as it was. Default `true`. Without it a refused downdate leaves no usable
+    /// factor ([`UpdownError::NoFactor`] until [`UpdatableCholesky::refactor`]), and each
+    /// update skips a copy of the columns it rewrites (0.3 s of a 2.9 s step on PB).
+    pub rollback: bool,
 }
 
 impl Default for UpdownParams {
@@ -181,6 +188,7 @@ impl Default for UpdownParams {
             min_pivot_ratio: 1e-12,
             eig_drop: 1e-13,
             ordering: FillOrdering::Auto,
+            rollback: true,
         }
     }
 }
@@ -465,7 +473,8 @@ impl UpdatableCholesky {
     ///
     /// # Errors
     /// * [`UpdownError::NotPositiveDefinite`] if `K + Lᵀ B L` is not (numerically)
-    ///   positive definite; the factor is left exactly as before the call.
+    ///   positive definite; the factor is left exactly as before the call (without
+    ///   [`UpdownParams::rollback`]: no factor is left, refactor).
     /// * [`UpdownError::PatternChange`] if the dofs are not coupled in the pattern.
     /// * [`UpdownError::DimensionMismatch`] for a block of the wrong size or a dof ≥ n;
     ///   [`UpdownError::NonFinite`] for NaN/∞ in the block; [`UpdownError::NoFactor`].
@@ -521,7 +530,7 @@ impl UpdatableCholesky {
             SymbolicCholeskyRaw::Supernodal(s) => s,
             SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
         };
-        self.scratch.begin();
+        self.scratch.begin(self.params.rollback);
         let mut sweep = (0, 0);
         for chunk in terms.chunks(kernel::MAX_CHUNK) {
             let r = chunk.len();
@@ -546,7 +555,12 @@ impl UpdatableCholesky {
                     sweep.1 += sw.entries;
                 }
                 Err(column) => {
-                    self.scratch.rollback(&mut self.values);
+                    if self.params.rollback {
+                        self.scratch.rollback(&mut self.values);
+                    } else {
+                        self.scratch.w.fill(0.0);
+                        self.valid = false;
+                    }
                     return Err(UpdownError::NotPositiveDefinite {
                         dof: self.perm_fwd[column],
                         column,

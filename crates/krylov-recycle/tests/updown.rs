@@ -363,6 +363,36 @@ fn indefinite_downdate_is_an_error_not_nan() {
 }
 
 #[test]
+fn refused_downdate_without_rollback_leaves_no_factor_until_refactor() {
+    let lat = synthetic::beam_lattice_2d(8, 8, 6);
+    let params = UpdownParams {
+        rollback: false,
+        ..UpdownParams::default()
+    };
+    let mut chol = UpdatableCholesky::with_params(&lat.matrix, params).unwrap();
+    let mut change = synthetic::removal(&lat.elements[30]);
+    change.block.iter_mut().for_each(|v| *v *= 10.0);
+    assert!(matches!(
+        chol.update(&change),
+        Err(UpdownError::NotPositiveDefinite { .. })
+    ));
+    let b = vec![1.0; lat.matrix.nrows];
+    let mut x = b.clone();
+    assert_eq!(chol.solve_in_place(&mut x), Err(UpdownError::NoFactor));
+    assert_eq!(chol.update(&change), Err(UpdownError::NoFactor));
+    chol.refactor(&lat.matrix).unwrap();
+    let err = rel_err(&solve(&mut chol, &b), &faer_solve(&lat.matrix, &b));
+    assert!(err <= 1e-10, "refactored: {err:e}");
+    // And the sweeps after a refactorisation are right again.
+    let removal = synthetic::removal(&lat.elements[30]);
+    chol.update(&removal).unwrap();
+    let mut k = lat.matrix.clone();
+    synthetic::add_block(&mut k, &removal, 1.0);
+    let err = rel_err(&solve(&mut chol, &b), &faer_solve(&k, &b));
+    assert!(err <= 1e-10, "updated after refactor: {err:e}");
+}
+
+#[test]
 fn input_errors() {
     let lat = synthetic::beam_lattice_2d(6, 5, 8);
     let n = lat.matrix.nrows;

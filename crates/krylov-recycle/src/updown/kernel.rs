@@ -9,6 +9,8 @@ use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 pub(super) struct Layout {
     /// `super_of[j]`: supernode holding column `j`.
     pub super_of: Vec<usize>,
+    /// Largest `ncols + pattern length` of a supernode (rows of its columns).
+    pub max_ld: usize,
 }
 
 impl Layout {
@@ -45,7 +47,13 @@ impl Layout {
                 }
             }
         }
-        Ok(Self { super_of })
+        let max_ld = (0..ns)
+            .map(|s| {
+                sym.supernode_end()[s] - sym.supernode_begin()[s] + sym.supernode(s).pattern().len()
+            })
+            .max()
+            .unwrap_or(0);
+        Ok(Self { super_of, max_ld })
     }
 
     /// Whether entry `(i, j)` (permuted, `i > j`) is stored in the factor.
@@ -65,13 +73,19 @@ pub(super) struct Scratch {
     backup: Vec<f64>,
     /// `(start, len)` of each backed-up range of the value array, in sweep order.
     ranges: Vec<(usize, usize)>,
+    /// Whether this transaction backs up what it overwrites.
+    record: bool,
+    /// The update vectors of one supernode, term-major (see [`rank_update`]).
+    panel: Vec<f64>,
 }
 
 impl Scratch {
-    /// Starts a transaction: forgets the backups of the previous update.
-    pub fn begin(&mut self) {
+    /// Starts a transaction: forgets the backups of the previous update; `record`: back
+    /// up what this one overwrites.
+    pub fn begin(&mut self, record: bool) {
         self.backup.clear();
         self.ranges.clear();
+        self.record = record;
     }
 
     /// Restores every range overwritten since [`begin`](Self::begin). Ranges are restored
@@ -136,6 +150,13 @@ pub(super) fn rank_update(
 
 /// [`rank_update`] with the number of terms known at compile time, so the per-row
 /// rotations stay in registers.
+///
+/// Each supernode on the path is done on a dense panel: the `R` update vectors,
+/// restricted to the supernode's rows (its own columns, then its pattern), are gathered
+/// term by term into `scratch.panel`, every column of the supernode from the entry column
+/// on is rotated against the panel — contiguous rows for every term, which the compiler
+/// vectorises — and the pattern rows are scattered back. The arithmetic, and so the
+/// result, is the same as rotating row by row in the global vectors.
 fn sweep<const R: usize>(
     sym: &SymbolicSupernodalCholesky<usize>,
     layout: &Layout,
@@ -145,9 +166,17 @@ fn sweep<const R: usize>(
     min_pivot_ratio: f64,
     scratch: &mut Scratch,
 ) -> Result<Sweep, usize> {
-    let Scratch { w, backup, ranges } = scratch;
+    let Scratch {
+        w,
+        backup,
+        ranges,
+        record,
+        panel,
+    } = scratch;
+    if panel.len() < R * layout.max_ld {
+        panel.resize(R * layout.max_ld, 0.0);
+    }
     let col_ptr_val = sym.col_ptr_for_val();
-    let mut rot = [[1.0, 1.0, 0.0, 0.0]; R];
     let mut out = Sweep::default();
     let mut j = start;
     loop {
@@ -157,52 +186,74 @@ fn sweep<const R: usize>(
         let pattern = sym.supernode(s).pattern();
         let ld = ncols + pattern.len();
         let base = col_ptr_val[s];
+        let j0 = j - begin;
         // Columns j..end of a supernode are contiguous in faer's column-major layout.
-        let first = base + (j - begin) * ld;
+        let first = base + j0 * ld;
         let last = base + ncols * ld;
-        ranges.push((first, last - first));
-        backup.extend_from_slice(&values[first..last]);
-        for jj in (j - begin)..ncols {
+        if *record {
+            ranges.push((first, last - first));
+            backup.extend_from_slice(&values[first..last]);
+        }
+        // panel[q·ld + t]: term q at local row t (t < ncols: row begin + t; else
+        // pattern[t − ncols]). Rows above j0 are not used.
+        for q in 0..R {
+            let pq = &mut panel[q * ld..(q + 1) * ld];
+            for t in j0..ncols {
+                pq[t] = w[(begin + t) * R + q];
+            }
+            for (p, &i) in pq[ncols..].iter_mut().zip(pattern) {
+                *p = w[i * R + q];
+            }
+        }
+        for t in j0..ncols {
+            w[(begin + t) * R..(begin + t + 1) * R].fill(0.0);
+        }
+        let mut result = Ok(());
+        for jj in j0..ncols {
             let jg = begin + jj;
             let col = &mut values[base + jj * ld..base + (jj + 1) * ld];
-            let (w_head, w_tail) = w.split_at_mut((jg + 1) * R);
-            let wj: &mut [f64; R] = (&mut w_head[jg * R..]).try_into().expect("R entries");
+            let wj: [f64; R] = std::array::from_fn(|q| panel[q * ld + jj]);
             if wj.iter().all(|&x| x == 0.0) {
                 continue;
             }
             // The diagonal sees the rank-1 terms one after the other (Method C1).
+            let mut rot = [[1.0, 1.0, 0.0, 0.0]; R];
             let mut d = col[jj];
             for q in 0..R {
                 let x = wj[q];
                 if x == 0.0 {
-                    rot[q] = [1.0, 1.0, 0.0, 0.0];
                     continue;
                 }
                 let d2 = d * d + sigma[q] * x * x;
                 // `d2 <= tol` alone would let NaN through, hence the finiteness test.
                 if !d2.is_finite() || d2 <= min_pivot_ratio * d * d {
-                    return Err(jg);
+                    result = Err(jg);
+                    break;
                 }
                 let r = d2.sqrt();
                 let (c, sn) = (r / d, x / d);
                 rot[q] = [1.0 / c, c, sn, sigma[q] * sn];
                 d = r;
             }
+            if result.is_err() {
+                break;
+            }
             col[jj] = d;
-            *wj = [0.0; R];
+            for q in 0..R {
+                panel[q * ld + jj] = 0.0;
+            }
             out.columns += 1;
             out.entries += ld - jj;
-            // Rows below the diagonal inside the supernode are contiguous global rows.
-            let below = &mut w_tail[..(end - jg - 1) * R];
-            for (l, wi) in col[jj + 1..ncols].iter_mut().zip(below.chunks_exact_mut(R)) {
-                apply::<R>(l, wi.try_into().expect("R entries"), &rot);
-            }
-            let off = (jg + 1) * R;
-            for (&i, l) in pattern.iter().zip(col[ncols..].iter_mut()) {
-                let wi = &mut w_tail[i * R - off..(i + 1) * R - off];
-                apply::<R>(l, wi.try_into().expect("R entries"), &rot);
+            rotate_rows::<R>(&mut col[jj + 1..], &mut panel[..R * ld], ld, jj + 1, &rot);
+        }
+        // Scatter the pattern rows back (also on failure: the caller then clears `w`).
+        for q in 0..R {
+            let pq = &panel[q * ld..(q + 1) * ld];
+            for (&p, &i) in pq[ncols..].iter().zip(pattern) {
+                w[i * R + q] = p;
             }
         }
+        result?;
         match pattern.first() {
             Some(&next) => j = next,
             None => break,
@@ -211,15 +262,32 @@ fn sweep<const R: usize>(
     Ok(out)
 }
 
-/// One row of one column for all rank-1 terms, in order:
+/// Rotates the rows `lo..ld` of one column (`col`, starting at row `lo`) against the
+/// panel (`R` terms of `ld` rows each), all terms in order per row:
 /// `l ← (l + σ s w) / c`, `w ← c w − s l`.
 #[inline(always)]
-fn apply<const R: usize>(l: &mut f64, wi: &mut [f64; R], rot: &[[f64; 4]; R]) {
-    let mut v = *l;
-    for q in 0..R {
-        let [inv_c, c, s, sigma_s] = rot[q];
-        v = (v + sigma_s * wi[q]) * inv_c;
-        wi[q] = c * wi[q] - s * v;
+fn rotate_rows<const R: usize>(
+    col: &mut [f64],
+    panel: &mut [f64],
+    ld: usize,
+    lo: usize,
+    rot: &[[f64; 4]; R],
+) {
+    let len = ld - lo;
+    let col = &mut col[..len];
+    let mut terms = panel.chunks_exact_mut(ld);
+    let ws: [&mut [f64]; R] = std::array::from_fn(|_| {
+        let t = terms.next().expect("R terms in the panel");
+        &mut t[lo..]
+    });
+    for t in 0..len {
+        let mut v = col[t];
+        for q in 0..R {
+            let [inv_c, c, s, sigma_s] = rot[q];
+            let x = ws[q][t];
+            v = (v + sigma_s * x) * inv_c;
+            ws[q][t] = c * x - s * v;
+        }
+        col[t] = v;
     }
-    *l = v;
 }
