@@ -16,6 +16,29 @@
 //! METIS is run with a fixed seed, one call at a time (its random state is global), so
 //! the ordering — and every result computed with the factor — is the same on every run.
 //!
+//! # Example
+//! ```
+//! use krylov_recycle::updown::{synthetic, UpdatableCholesky, UpdownParams};
+//! use krylov_recycle::{FillOrdering, Params, Strategy};
+//!
+//! let lattice = synthetic::beam_lattice_2d(8, 8, 1);
+//! let params = UpdownParams {
+//!     ordering: FillOrdering::NestedDissection,
+//!     ..UpdownParams::default()
+//! };
+//! let chol = UpdatableCholesky::with_params(&lattice.matrix, params)?;
+//! assert_eq!(chol.stats().ordering, FillOrdering::NestedDissection);
+//!
+//! // For a whole sequence: `Params::ordering` (default `Auto`).
+//! let seq = Params {
+//!     strategy: Strategy::DirectUpdate,
+//!     ordering: FillOrdering::Auto,
+//!     ..Params::default()
+//! };
+//! # let _ = seq;
+//! # Ok::<(), krylov_recycle::updown::UpdownError>(())
+//! ```
+//!
 //! # References
 //! * G. Karypis, V. Kumar (1998), *A fast and high quality multilevel scheme for
 //!   partitioning irregular graphs*, SIAM J. Sci. Comput. 20(1):359–392.

@@ -361,3 +361,48 @@ fn malformed_inputs_fail_with_file_and_line() {
         &["nothing", "not a directory"],
     );
 }
+
+#[test]
+fn direct_update_orderings_agree_and_a_bad_ordering_is_refused() {
+    let dir = tmp("orderings");
+    generate(&dir, 400, 4, "dk");
+    let mut solutions = Vec::new();
+    for ordering in ["amd", "nd"] {
+        let out_dir = dir.join(format!("u-{ordering}"));
+        let out = run(&[
+            "--dir",
+            dir.to_str().unwrap(),
+            "--solver",
+            "direct-update",
+            "--ordering",
+            ordering,
+            "--json",
+            "--solutions",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{ordering}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let u: Vec<Vec<f64>> = (0..4)
+            .map(|s| mtx::read_vector(out_dir.join(format!("u_{s:04}.mtx"))).unwrap())
+            .collect();
+        solutions.push(u);
+    }
+    for s in 0..4 {
+        let d = rel_diff(&solutions[0][s], &solutions[1][s]);
+        assert!(d <= 1e-10, "system {s}: amd vs nd differ by {d:e}");
+    }
+    let out = run(&[
+        "--dir",
+        dir.to_str().unwrap(),
+        "--solver",
+        "direct-update",
+        "--ordering",
+        "rcm",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown ordering `rcm`"), "{err}");
+}

@@ -42,7 +42,8 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use krylov_recycle::mtx::{self, Format, MtxError, MtxErrorKind, Symmetry};
 use krylov_recycle::{
-    CsrMatrix, Params, SequenceSolver, SolveError, SolveInfo, StopRule, Strategy, SymBlock,
+    CsrMatrix, FillOrdering, Params, SequenceSolver, SolveError, SolveInfo, StopRule, Strategy,
+    SymBlock,
 };
 
 const AFTER_HELP: &str = "\
@@ -115,6 +116,10 @@ struct SolveArgs {
     /// Worker threads for SpMV, projectors and reductions (results are identical).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Fill-reducing ordering of the direct-update factor: amd, nd (METIS nested
+    /// dissection) or auto (the cheaper of the two).
+    #[arg(long, default_value = "auto", value_parser = parse_ordering)]
+    ordering: FillOrdering,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -124,6 +129,11 @@ struct SolveArgs {
 }
 
 /// Parses a solver name with [`Strategy::from_name`], listing the names on error.
+fn parse_ordering(name: &str) -> Result<FillOrdering, String> {
+    FillOrdering::parse(name)
+        .ok_or_else(|| format!("unknown ordering `{name}` (expected amd, nd or auto)"))
+}
+
 fn parse_strategy(name: &str) -> Result<Strategy, String> {
     Strategy::from_name(name).ok_or_else(|| {
         let names: Vec<&str> = Strategy::ALL.iter().map(|s| s.name()).collect();
@@ -467,6 +477,7 @@ fn solve(a: &SolveArgs) -> Result<(), CliError> {
         threads: a.threads,
         srks_refresh_every: a.srks_refresh_every,
         max_recycled: a.max_recycled,
+        ordering: a.ordering,
         ..defaults
     };
     let explicit = matches!(
