@@ -10,7 +10,8 @@
 //!
 //! options: --solvers pcg,girks,srks-explicit,...  --max-steps N  --full  --seed S
 //!          --cells 32,32  --threads N  --xi X  --delta D
-//!          (a solver written NAME+certify runs with `crack run --certify`)
+//!          (a solver written NAME+certify runs with `crack run --certify`, one written
+//!          NAME@ORDERING with `crack run --ordering ORDERING`, e.g. direct-update@amd)
 //! ```
 //!
 //! Results go to `results/<problem>/<solver>.h5` with a `summary.md` table like the
@@ -202,10 +203,15 @@ fn bench(problem: &str, args: &[String]) -> Result<(), String> {
     for solver in &opts.solvers {
         let out = dir.join(format!("{solver}.h5"));
         let _ = std::fs::remove_file(&out);
+        // `NAME@ORDERING`: the solver with that fill-reducing ordering.
+        let (name, ordering) = match solver.split_once('@') {
+            Some((n, o)) => (n, Some(o)),
+            None => (solver.as_str(), None),
+        };
         // `NAME+certify`: the solver with certified early stopping.
-        let (name, certify) = match solver.strip_suffix("+certify") {
+        let (name, certify) = match name.strip_suffix("+certify") {
             Some(n) => (n, true),
-            None => (solver.as_str(), false),
+            None => (name, false),
         };
         let mut cmd = Command::new(&crack);
         cmd.args([
@@ -221,6 +227,9 @@ fn bench(problem: &str, args: &[String]) -> Result<(), String> {
         .args(&opts.pass);
         if certify {
             cmd.arg("--certify");
+        }
+        if let Some(o) = ordering {
+            cmd.args(["--ordering", o]);
         }
         if let Some(m) = max_steps {
             cmd.args(["--max-steps", &m.to_string()]);
