@@ -364,16 +364,33 @@ impl SequenceSolver {
         u: &mut [f64],
     ) -> Result<SolveInfo, SolveError> {
         let mut info = SolveInfo::default();
+        // One block and the same f as the last solve: u_new = u_old − K_new⁻¹ (ΔK u_old)
+        // (K_new u_new = f = K_old u_old), done in the update's own pass over the block's
+        // tree path (forward) plus one backward solve; `setup_s` then holds both.
+        let single = change.and_then(|ch| <&[SymBlock; 1]>::try_from(ch).ok());
+        let same_f = self.last_u.len() == f.len() && self.last_f == f;
+        let mut corrected = false;
         let fresh = match (self.updatable.as_mut(), change) {
             (Some(c), Some(changes))
                 if c.n() == k.nrows && self.systems > 0 && !refactor_is_cheaper(c, changes) =>
             {
                 let t = Instant::now();
                 let mut failed = false;
-                for b in changes {
-                    if c.update(b).is_err() {
-                        failed = true;
-                        break;
+                match single {
+                    Some([b]) if same_f => {
+                        u.copy_from_slice(&self.last_u);
+                        match c.update_and_solve_change(b, u) {
+                            Ok(()) => corrected = true,
+                            Err(_) => failed = true,
+                        }
+                    }
+                    _ => {
+                        for b in changes {
+                            if c.update(b).is_err() {
+                                failed = true;
+                                break;
+                            }
+                        }
                     }
                 }
                 info.setup_s = t.elapsed().as_secs_f64();
@@ -402,19 +419,9 @@ impl SequenceSolver {
         let c = self.updatable.as_mut().expect("built above");
         info.precond_nnz = c.stats().nnz_l;
         let t = Instant::now();
-        // One block and the same f as the last solve: u_new = u_old − K_new⁻¹ (ΔK u_old)
-        // (K_new u_new = f = K_old u_old), whose forward pass only walks the block's
-        // tree path.
-        let single = change.and_then(|ch| <&[SymBlock; 1]>::try_from(ch).ok());
-        match single {
-            Some([b]) if !fresh && self.last_u.len() == f.len() && self.last_f == f => {
-                u.copy_from_slice(&self.last_u);
-                c.solve_change_in_place(b, u).map_err(updown_error)?;
-            }
-            _ => {
-                u.copy_from_slice(f);
-                c.solve_in_place(u).map_err(updown_error)?;
-            }
+        if fresh || !corrected {
+            u.copy_from_slice(f);
+            c.solve_in_place(u).map_err(updown_error)?;
         }
         info.iter_s = t.elapsed().as_secs_f64();
         info.rel_residual = true_rel_residual(&self.exec, k, f, u, &mut self.ws.t);

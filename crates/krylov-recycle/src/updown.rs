@@ -13,8 +13,10 @@
 //! [`UpdatableCholesky::solve_in_place_faer`]), and a right-hand side with a few
 //! nonzeros — the correction `u ← u − K_new⁻¹ (ΔK u)` after a removal,
 //! [`UpdatableCholesky::solve_change_in_place`] — only walks the elimination-tree paths of
-//! its dofs in the forward pass ([`UpdatableCholesky::solve_sparse`]). Nothing is
-//! refactorised unless a downdate breaks down.
+//! its dofs in the forward pass ([`UpdatableCholesky::solve_sparse`]);
+//! [`UpdatableCholesky::update_and_solve_change`] does that forward pass inside the
+//! update's own sweep, so the path is read once. Nothing is refactorised unless a
+//! downdate breaks down.
 //!
 //! # Why a sparse up/downdate rather than a Woodbury correction
 //! Measured with `cargo bench -p krylov-recycle --bench updown` on the 240 267-dof
@@ -479,6 +481,13 @@ impl UpdatableCholesky {
     /// * [`UpdownError::DimensionMismatch`] for a block of the wrong size or a dof ≥ n;
     ///   [`UpdownError::NonFinite`] for NaN/∞ in the block; [`UpdownError::NoFactor`].
     pub fn update(&mut self, change: &SymBlock) -> Result<(), UpdownError> {
+        self.update_impl(change, false).map(|_| ())
+    }
+
+    /// [`update`](Self::update); with `forward`, the last sweep also does the forward
+    /// substitution of `work.y` (set by the caller, nonzero on the change's rows only).
+    /// Returns whether it did (not when the change has rank 0).
+    fn update_impl(&mut self, change: &SymBlock, forward: bool) -> Result<bool, UpdownError> {
         if !self.valid {
             return Err(UpdownError::NoFactor);
         }
@@ -486,7 +495,7 @@ impl UpdatableCholesky {
         self.check_change(change)?;
         let m = change.dofs.len();
         if m == 0 {
-            return Ok(());
+            return Ok(false);
         }
         // Factor B = Σ σ_q w_q w_qᵀ from its eigen-decomposition.
         let b = Mat::<f64>::from_fn(m, m, |i, j| {
@@ -503,7 +512,7 @@ impl UpdatableCholesky {
         terms.sort_by(|&a, &b| lambda[b].total_cmp(&lambda[a]));
         let rank = terms.len();
         if rank == 0 {
-            return Ok(());
+            return Ok(false);
         }
         let perm: Vec<usize> = change
             .dofs
@@ -532,7 +541,8 @@ impl UpdatableCholesky {
         };
         self.scratch.begin(self.params.rollback);
         let mut sweep = (0, 0);
-        for chunk in terms.chunks(kernel::MAX_CHUNK) {
+        let chunks = rank.div_ceil(kernel::MAX_CHUNK);
+        for (c, chunk) in terms.chunks(kernel::MAX_CHUNK).enumerate() {
             let r = chunk.len();
             for (t, &q) in chunk.iter().enumerate() {
                 let scale = lambda[q].abs().sqrt();
@@ -549,6 +559,7 @@ impl UpdatableCholesky {
                 &sigma,
                 self.params.min_pivot_ratio,
                 &mut self.scratch,
+                (forward && c + 1 == chunks).then_some(&mut self.work.y[..]),
             ) {
                 Ok(sw) => {
                     sweep.0 += sw.columns;
@@ -576,7 +587,88 @@ impl UpdatableCholesky {
         st.last_update_columns = sweep.0;
         st.last_update_entries = sweep.1;
         st.update_seconds_since_refactor += dt;
+        Ok(forward)
+    }
+
+    /// [`update`](Self::update) followed by
+    /// [`solve_change_in_place`](Self::solve_change_in_place) with the same change, in one
+    /// pass over the elimination-tree path: the sweep that rewrites the path's columns
+    /// also does the forward substitution on them, so they are read once instead of
+    /// twice. `u` is the solution for the matrix before the change (`K u = f`); on return
+    /// it solves `(K + ΔK) u = f`. The result equals the two calls' up to rounding (the
+    /// substitution is done column by column rather than by faer's dense blocks).
+    ///
+    /// # Errors
+    /// As [`update`](Self::update) and [`solve_change_in_place`](Self::solve_change_in_place);
+    /// `u` is left unchanged on error.
+    ///
+    /// # Example
+    /// ```
+    /// use krylov_recycle::updown::{synthetic, UpdatableCholesky};
+    ///
+    /// let lattice = synthetic::beam_lattice_2d(6, 5, 1);
+    /// let mut chol = UpdatableCholesky::new(&lattice.matrix)?;
+    /// let f = vec![1.0; lattice.matrix.nrows];
+    /// let mut u = f.clone();
+    /// chol.solve_in_place(&mut u)?;
+    /// let removal = synthetic::removal(&lattice.elements[20]);
+    /// chol.update_and_solve_change(&removal, &mut u)?;
+    /// let mut u_new = f.clone();
+    /// chol.solve_in_place(&mut u_new)?;
+    /// let diff = u.iter().zip(&u_new).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
+    /// assert!(diff <= 1e-10 * u_new.iter().map(|v| v.abs()).fold(0.0, f64::max));
+    /// # Ok::<(), krylov_recycle::updown::UpdownError>(())
+    /// ```
+    pub fn update_and_solve_change(
+        &mut self,
+        change: &SymBlock,
+        u: &mut [f64],
+    ) -> Result<(), UpdownError> {
+        self.check_solve(u.len(), "solution")?;
+        self.check_change(change)?;
+        let rhs = self.change_rhs(change, u);
+        self.work.y.fill(0.0);
+        for (&d, &v) in change.dofs.iter().zip(&rhs) {
+            self.work.y[self.perm_inv[d as usize]] += v;
+        }
+        let fused = self.update_impl(change, true);
+        let fused = match fused {
+            Ok(f) => f,
+            Err(e) => {
+                self.work.rhs = rhs;
+                return Err(e);
+            }
+        };
+        if fused {
+            let sym = match self.symbolic.raw() {
+                SymbolicCholeskyRaw::Supernodal(s) => s,
+                SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
+            };
+            solve::backward(sym, &self.values, &mut self.work);
+        } else {
+            self.sparse_solve(&change.dofs, &rhs);
+        }
+        self.work.rhs = rhs;
+        for (ui, &i) in u.iter_mut().zip(&self.perm_inv) {
+            *ui -= self.work.y[i];
+        }
         Ok(())
+    }
+
+    /// `sym(B) u[dofs]`, in the buffer `work.rhs` (taken; give it back after use).
+    fn change_rhs(&mut self, change: &SymBlock, u: &[f64]) -> Vec<f64> {
+        let m = change.dofs.len();
+        let mut rhs = std::mem::take(&mut self.work.rhs);
+        rhs.clear();
+        rhs.extend((0..m).map(|i| {
+            (0..m)
+                .map(|j| {
+                    0.5 * (change.block[i * m + j] + change.block[j * m + i])
+                        * u[change.dofs[j] as usize]
+                })
+                .sum::<f64>()
+        }));
+        rhs
     }
 
     /// [`update`](Self::update), falling back to [`refactor`](Self::refactor) with
@@ -731,18 +823,8 @@ impl UpdatableCholesky {
     ) -> Result<(), UpdownError> {
         self.check_solve(u.len(), "solution")?;
         self.check_change(change)?;
-        let m = change.dofs.len();
         // b = sym(B) u[dofs]; the buffer only grows for blocks larger than any before.
-        let mut rhs = std::mem::take(&mut self.work.rhs);
-        rhs.clear();
-        rhs.extend((0..m).map(|i| {
-            (0..m)
-                .map(|j| {
-                    0.5 * (change.block[i * m + j] + change.block[j * m + i])
-                        * u[change.dofs[j] as usize]
-                })
-                .sum::<f64>()
-        }));
+        let rhs = self.change_rhs(change, u);
         self.sparse_solve(&change.dofs, &rhs);
         self.work.rhs = rhs;
         for (ui, &i) in u.iter_mut().zip(&self.perm_inv) {

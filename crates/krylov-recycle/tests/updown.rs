@@ -695,3 +695,65 @@ fn sparse_solve_input_errors() {
         Err(UpdownError::DimensionMismatch { .. })
     ));
 }
+
+/// `update_and_solve_change` (one pass over the path) against `update` followed by
+/// `solve_change_in_place`, along a sequence of removals, for both orderings, and against
+/// a fresh faer solve of the changed matrix.
+#[test]
+fn fused_update_and_solve_matches_the_two_calls() {
+    for ordering in [FillOrdering::Amd, FillOrdering::NestedDissection] {
+        let lat = synthetic::beam_lattice_2d(20, 16, 5);
+        let mut k = lat.matrix.clone();
+        let n = k.nrows;
+        let params = UpdownParams {
+            ordering,
+            ..UpdownParams::default()
+        };
+        let mut fused = UpdatableCholesky::with_params(&k, params).unwrap();
+        let mut split = UpdatableCholesky::with_params(&k, params).unwrap();
+        let mut rng = Rng(0x9e37_79b9);
+        let f: Vec<f64> = (0..n).map(|_| rng.f64() - 0.5).collect();
+        let mut u_fused = solve(&mut fused, &f);
+        let mut u_split = u_fused.clone();
+        let mut alive = vec![true; lat.elements.len()];
+        for step in 0..40 {
+            let e = pick_removal(&lat, &mut alive, &mut rng);
+            let change = synthetic::removal(&lat.elements[e]);
+            fused
+                .update_and_solve_change(&change, &mut u_fused)
+                .unwrap();
+            split.update(&change).unwrap();
+            split.solve_change_in_place(&change, &mut u_split).unwrap();
+            synthetic::add_block(&mut k, &change, 1.0);
+            let d = rel_err(&u_fused, &u_split);
+            assert!(d <= 1e-12, "{ordering}, step {step}: fused vs split {d:e}");
+            let e = rel_err(&u_fused, &faer_solve(&k, &f));
+            assert!(e <= 1e-9, "{ordering}, step {step}: vs fresh solve {e:e}");
+        }
+        assert!(
+            factor_diff(&fused, &split) <= 1e-14,
+            "{ordering}: factors differ"
+        );
+    }
+}
+
+#[test]
+fn fused_update_refused_leaves_u_unchanged() {
+    let lat = synthetic::beam_lattice_2d(8, 8, 6);
+    let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
+    let b = vec![1.0; lat.matrix.nrows];
+    let mut u = solve(&mut chol, &b);
+    let before = u.clone();
+    let mut change = synthetic::removal(&lat.elements[30]);
+    change.block.iter_mut().for_each(|v| *v *= 10.0);
+    assert!(matches!(
+        chol.update_and_solve_change(&change, &mut u),
+        Err(UpdownError::NotPositiveDefinite { .. })
+    ));
+    assert_eq!(u, before);
+    let mut short = vec![0.0; 3];
+    assert!(matches!(
+        chol.update_and_solve_change(&synthetic::removal(&lat.elements[30]), &mut short),
+        Err(UpdownError::DimensionMismatch { .. })
+    ));
+}

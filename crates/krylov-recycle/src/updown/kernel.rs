@@ -120,6 +120,12 @@ pub(super) struct Sweep {
 /// On success `scratch.w` is zero again. On failure (a pivot `d'² = d² + σ w_j²` with
 /// `d'² ≤ min_pivot_ratio · d²`, or not finite) the failing permuted column is returned;
 /// the caller rolls back with [`Scratch::rollback`].
+///
+/// With `y` (a vector of the factor's dimension, in permuted order, nonzero only on rows
+/// of the path), the same sweep also does the forward substitution `y ← L_new⁻¹ y` on the
+/// path — the rows it reads are the ones it has just rewritten — so that a following
+/// backward solve gives `K_new⁻¹ y`. Only valid when this sweep is the last one of the
+/// update.
 pub(super) fn rank_update(
     sym: &SymbolicSupernodalCholesky<usize>,
     layout: &Layout,
@@ -128,11 +134,12 @@ pub(super) fn rank_update(
     sigma: &[f64],
     min_pivot_ratio: f64,
     scratch: &mut Scratch,
+    y: Option<&mut [f64]>,
 ) -> Result<Sweep, usize> {
     macro_rules! dispatch {
         ($($r:literal)*) => {
-            match sigma.len() {
-                $($r => sweep::<$r>(
+            match (sigma.len(), y) {
+                $(($r, None) => sweep::<$r, false>(
                     sym,
                     layout,
                     values,
@@ -140,8 +147,19 @@ pub(super) fn rank_update(
                     sigma.try_into().expect("length checked"),
                     min_pivot_ratio,
                     scratch,
+                    &mut [],
+                ),
+                ($r, Some(y)) => sweep::<$r, true>(
+                    sym,
+                    layout,
+                    values,
+                    start,
+                    sigma.try_into().expect("length checked"),
+                    min_pivot_ratio,
+                    scratch,
+                    y,
                 ),)*
-                r => panic!("chunk of {r} terms exceeds MAX_CHUNK"),
+                (r, _) => panic!("chunk of {r} terms exceeds MAX_CHUNK"),
             }
         };
     }
@@ -157,7 +175,7 @@ pub(super) fn rank_update(
 /// on is rotated against the panel — contiguous rows for every term, which the compiler
 /// vectorises — and the pattern rows are scattered back. The arithmetic, and so the
 /// result, is the same as rotating row by row in the global vectors.
-fn sweep<const R: usize>(
+fn sweep<const R: usize, const FWD: bool>(
     sym: &SymbolicSupernodalCholesky<usize>,
     layout: &Layout,
     values: &mut [f64],
@@ -165,6 +183,7 @@ fn sweep<const R: usize>(
     sigma: &[f64; R],
     min_pivot_ratio: f64,
     scratch: &mut Scratch,
+    y: &mut [f64],
 ) -> Result<Sweep, usize> {
     let Scratch {
         w,
@@ -173,8 +192,10 @@ fn sweep<const R: usize>(
         record,
         panel,
     } = scratch;
-    if panel.len() < R * layout.max_ld {
-        panel.resize(R * layout.max_ld, 0.0);
+    // Terms 0..R, then (FWD) the right-hand side as one more row of the panel.
+    let slots = R + usize::from(FWD);
+    if panel.len() < slots * layout.max_ld {
+        panel.resize(slots * layout.max_ld, 0.0);
     }
     let col_ptr_val = sym.col_ptr_for_val();
     let mut out = Sweep::default();
@@ -208,12 +229,30 @@ fn sweep<const R: usize>(
         for t in j0..ncols {
             w[(begin + t) * R..(begin + t + 1) * R].fill(0.0);
         }
+        if FWD {
+            let py = &mut panel[R * ld..(R + 1) * ld];
+            py[j0..ncols].copy_from_slice(&y[begin + j0..end]);
+            for (p, &i) in py[ncols..].iter_mut().zip(pattern) {
+                *p = y[i];
+            }
+        }
         let mut result = Ok(());
         for jj in j0..ncols {
             let jg = begin + jj;
             let col = &mut values[base + jj * ld..base + (jj + 1) * ld];
             let wj: [f64; R] = std::array::from_fn(|q| panel[q * ld + jj]);
             if wj.iter().all(|&x| x == 0.0) {
+                if FWD {
+                    // Column unchanged; the forward substitution still passes through it.
+                    let py = &mut panel[R * ld..(R + 1) * ld];
+                    let yj = py[jj] / col[jj];
+                    py[jj] = yj;
+                    if yj != 0.0 {
+                        for (yt, &l) in py[jj + 1..ld].iter_mut().zip(&col[jj + 1..]) {
+                            *yt -= l * yj;
+                        }
+                    }
+                }
                 continue;
             }
             // The diagonal sees the rank-1 terms one after the other (Method C1).
@@ -244,13 +283,27 @@ fn sweep<const R: usize>(
             }
             out.columns += 1;
             out.entries += ld - jj;
-            rotate_rows::<R>(&mut col[jj + 1..], &mut panel[..R * ld], ld, jj + 1, &rot);
+            rotate_rows::<R, FWD>(
+                &mut col[jj + 1..],
+                &mut panel[..slots * ld],
+                ld,
+                jj + 1,
+                &rot,
+                d,
+            );
         }
         // Scatter the pattern rows back (also on failure: the caller then clears `w`).
         for q in 0..R {
             let pq = &panel[q * ld..(q + 1) * ld];
             for (&p, &i) in pq[ncols..].iter().zip(pattern) {
                 w[i * R + q] = p;
+            }
+        }
+        if FWD {
+            let py = &panel[R * ld..(R + 1) * ld];
+            y[begin + j0..end].copy_from_slice(&py[j0..ncols]);
+            for (&p, &i) in py[ncols..].iter().zip(pattern) {
+                y[i] = p;
             }
         }
         result?;
@@ -264,14 +317,17 @@ fn sweep<const R: usize>(
 
 /// Rotates the rows `lo..ld` of one column (`col`, starting at row `lo`) against the
 /// panel (`R` terms of `ld` rows each), all terms in order per row:
-/// `l ← (l + σ s w) / c`, `w ← c w − s l`.
+/// `l ← (l + σ s w) / c`, `w ← c w − s l`. With `FWD`, the panel's row `R` is the
+/// right-hand side of a forward substitution: its entry at row `lo − 1` is divided by the
+/// new diagonal `d` and eliminated from the rows below with the new column.
 #[inline(always)]
-fn rotate_rows<const R: usize>(
+fn rotate_rows<const R: usize, const FWD: bool>(
     col: &mut [f64],
     panel: &mut [f64],
     ld: usize,
     lo: usize,
     rot: &[[f64; 4]; R],
+    d: f64,
 ) {
     let len = ld - lo;
     let col = &mut col[..len];
@@ -280,14 +336,32 @@ fn rotate_rows<const R: usize>(
         let t = terms.next().expect("R terms in the panel");
         &mut t[lo..]
     });
-    for t in 0..len {
-        let mut v = col[t];
-        for q in 0..R {
-            let [inv_c, c, s, sigma_s] = rot[q];
-            let x = ws[q][t];
-            v = (v + sigma_s * x) * inv_c;
-            ws[q][t] = c * x - s * v;
+    if FWD {
+        let py = terms.next().expect("the right-hand side in the panel");
+        let yj = py[lo - 1] / d;
+        py[lo - 1] = yj;
+        let py = &mut py[lo..];
+        for t in 0..len {
+            let mut v = col[t];
+            for q in 0..R {
+                let [inv_c, c, s, sigma_s] = rot[q];
+                let x = ws[q][t];
+                v = (v + sigma_s * x) * inv_c;
+                ws[q][t] = c * x - s * v;
+            }
+            col[t] = v;
+            py[t] -= v * yj;
         }
-        col[t] = v;
+    } else {
+        for t in 0..len {
+            let mut v = col[t];
+            for q in 0..R {
+                let [inv_c, c, s, sigma_s] = rot[q];
+                let x = ws[q][t];
+                v = (v + sigma_s * x) * inv_c;
+                ws[q][t] = c * x - s * v;
+            }
+            col[t] = v;
+        }
     }
 }
