@@ -578,9 +578,17 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     let mut state = State::new(&problem);
     let mut meta = run_meta(&problem, options);
     if params.strategy == Strategy::Auto {
-        let (chosen, reason) = krylov_recycle::auto::choose(&state.k, &params);
+        let krylov_recycle::auto::Decision {
+            strategy: chosen,
+            ordering,
+            reason,
+        } = krylov_recycle::auto::decide(&state.k, &params);
         tracing::info!(strategy = chosen.name(), %reason, "auto strategy");
         params.strategy = chosen;
+        if chosen == Strategy::DirectUpdate {
+            // The analysis already picked the ordering: do not redo both.
+            params.ordering = ordering;
+        }
         meta.extra
             .push(("auto_strategy".into(), chosen.name().into()));
         meta.extra.push(("auto_reason".into(), reason));

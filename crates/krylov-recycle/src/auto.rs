@@ -108,6 +108,34 @@ pub fn default_memory_budget() -> u64 {
 
 /// The choice of [`Strategy::Auto`] for the first matrix `k`, with its reason.
 pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
+    let d = decide(k, params);
+    (d.strategy, d.reason)
+}
+
+/// What [`decide`] chose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// The strategy to run.
+    pub strategy: Strategy,
+    /// The ordering the analysis used ([`FillOrdering::Amd`] or
+    /// [`FillOrdering::NestedDissection`]; `params.ordering` when the analysis failed):
+    /// give it to the factorisation so that it does not analyse both orderings again.
+    pub ordering: FillOrdering,
+    /// Why, for logs.
+    pub reason: String,
+}
+
+/// [`choose`], also returning the ordering the symbolic analysis settled on.
+pub fn decide(k: &CsrMatrix, params: &Params) -> Decision {
+    let (strategy, ordering, reason) = decide_inner(k, params);
+    Decision {
+        strategy,
+        ordering,
+        reason,
+    }
+}
+
+fn decide_inner(k: &CsrMatrix, params: &Params) -> (Strategy, FillOrdering, String) {
     let ap = &params.auto;
     let krylov = match ap.krylov {
         Strategy::Auto => Strategy::SrksAdaptive,
@@ -119,6 +147,7 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
         Err(e) => {
             return (
                 krylov,
+                params.ordering,
                 format!("{}: symbolic Cholesky analysis failed ({e})", krylov.name()),
             );
         }
@@ -126,6 +155,7 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
     if est.bytes > budget {
         return (
             krylov,
+            est.ordering,
             format!(
                 "{}: nnz(L) = {} ({} ordering) needs {}, over the memory budget of {}",
                 krylov.name(),
@@ -155,6 +185,7 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
     };
     (
         strategy,
+        est.ordering,
         format!(
             "{}: nnz(L) = {} ({} ordering) needs {}, within the memory budget of {}; \
              per system {verdict}: direct {:.3} s vs Krylov {:.3} s \

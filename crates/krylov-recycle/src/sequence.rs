@@ -283,9 +283,13 @@ impl SequenceSolver {
             u.fill(0.0);
         }
         if self.params.strategy == Strategy::Auto && self.chosen.is_none() {
-            let (strategy, reason) = crate::auto::choose(k, &self.params);
-            self.active = strategy;
-            self.chosen = Some((strategy, reason));
+            let d = crate::auto::decide(k, &self.params);
+            self.active = d.strategy;
+            if d.strategy == Strategy::DirectUpdate {
+                // The analysis already picked the ordering: do not redo both.
+                self.params.ordering = d.ordering;
+            }
+            self.chosen = Some((d.strategy, d.reason));
         }
         let res = match self.active {
             Strategy::Direct => self.solve_direct(k, f, u),

@@ -200,6 +200,19 @@ fn auto_picks_direct_update_on_a_small_2d_lattice() {
 }
 
 #[test]
+fn auto_decision_names_the_ordering_it_analysed() {
+    let lat = synthetic::beam_lattice_2d(12, 10, 3);
+    let d = krylov_recycle::auto::decide(&lat.matrix, &Params::default());
+    assert_eq!(d.strategy, Strategy::DirectUpdate, "{}", d.reason);
+    assert_ne!(d.ordering, krylov_recycle::FillOrdering::Auto);
+    assert!(
+        d.reason.contains(&format!("({} ordering)", d.ordering)),
+        "{}",
+        d.reason
+    );
+}
+
+#[test]
 fn auto_picks_krylov_under_a_tiny_memory_budget() {
     let lat = synthetic::beam_lattice_2d(12, 10, 3);
     let k = &lat.matrix;
