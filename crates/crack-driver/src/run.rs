@@ -942,7 +942,6 @@ fn mesh_data(problem: &Problem) -> MeshData {
     }
 }
 
-/// Writes system `k` in the Matrix Market layout `krylov-seq` reads.
 /// `dofs.csv` of a `--dump-systems` directory: for each free dof (the rows of the dumped
 /// matrices, in order) its particle, component (0..dpp: translations, then rotations)
 /// and the particle's nucleus, so that other tools can build the rigid-body modes (e.g.
@@ -964,6 +963,7 @@ fn write_dof_map(path: &std::path::Path, problem: &Problem) -> anyhow::Result<()
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// Writes system `k` in the Matrix Market layout `krylov-seq` reads.
 fn dump_system(
     dir: &std::path::Path,
     k: usize,

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crack_driver::config::{Algorithm, RunConfig};
-use crack_driver::results::read_results;
+use crack_driver::results::{StepRecord, read_results};
 use crack_driver::run::{RunOptions, SolverChoice, run};
 use krylov_recycle::FillOrdering;
 
@@ -22,6 +22,11 @@ fn small_p0(cells: u32, max_steps: usize) -> RunConfig {
     c.scale_cells(&[cells, cells]).unwrap();
     c.loading.max_steps = max_steps;
     c
+}
+
+/// The bond broken at each step.
+fn bonds(steps: &[StepRecord]) -> Vec<u32> {
+    steps.iter().map(|s| s.broken_bond).collect()
 }
 
 fn run_with(config: &RunConfig, solver: &str, out: &Path) -> crack_driver::run::RunSummary {
@@ -301,9 +306,7 @@ fn resume_after_sigkill_continues_the_same_crack_path() {
         String::from_utf8_lossy(&out.stderr)
     );
     let (_, _, resumed, _) = read_results(&killed).unwrap();
-    let a: Vec<u32> = resumed.iter().map(|s| s.broken_bond).collect();
-    let b: Vec<u32> = ref_steps.iter().map(|s| s.broken_bond).collect();
-    assert_eq!(a, b);
+    assert_eq!(bonds(&resumed), bonds(&ref_steps));
     for (x, y) in resumed.iter().zip(&ref_steps) {
         assert_eq!(x.force.to_bits(), y.force.to_bits());
     }
@@ -351,9 +354,6 @@ fn srks_with_a_weak_preconditioner_follows_direct() {
         assert!(s.max_rel_residual <= 1e-8, "{solver}: {s:?}");
         assert!(s.ritz_vectors > 0, "{solver}: {s:?}");
         let (_, _, steps, _) = read_results(&out).unwrap();
-        let bonds = |v: &[crack_driver::results::StepRecord]| {
-            v.iter().map(|s| s.broken_bond).collect::<Vec<_>>()
-        };
         assert_eq!(bonds(&steps), bonds(&ref_steps), "{solver}");
     }
 }
@@ -379,9 +379,6 @@ fn certified_solves_follow_direct_with_fewer_iterations() {
             options.certify = true;
             let s = run(&config, &options).unwrap();
             let (_, _, got, _) = read_results(&out).unwrap();
-            let bonds = |v: &[crack_driver::results::StepRecord]| {
-                v.iter().map(|s| s.broken_bond).collect::<Vec<_>>()
-            };
             assert_eq!(bonds(&got), bonds(&ref_steps), "{problem} {solver}");
             assert!(s.certified_steps > 0, "{problem} {solver}: {s:?}");
             assert!(
@@ -482,9 +479,6 @@ fn direct_update_follows_direct_in_3d_with_either_ordering() {
         let summary = run(&config, &options).unwrap();
         assert!(summary.max_rel_residual <= 1e-10, "{ordering}: {summary:?}");
         let (_, _, steps, _) = read_results(&out).unwrap();
-        let bonds = |s: &[crack_driver::results::StepRecord]| {
-            s.iter().map(|r| r.broken_bond).collect::<Vec<_>>()
-        };
         assert_eq!(bonds(&steps), bonds(&ref_steps), "{ordering}");
     }
 }

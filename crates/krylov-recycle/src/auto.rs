@@ -41,8 +41,9 @@
 //! estimates, for logs.
 //!
 //! # Commentary
-//! The symbolic analysis is repeated by `UpdatableCholesky::new` when direct is chosen;
-//! it is a small fraction of the numeric factorisation (AMD plus the elimination tree).
+//! The symbolic analysis is repeated by `UpdatableCholesky::new` when direct is chosen,
+//! with only the ordering [`decide`] settled on (so `FillOrdering::Auto` does not analyse
+//! both again); it is a small fraction of the numeric factorisation.
 
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 

@@ -148,21 +148,7 @@ fn symbolic_amd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analys
     let symbolic =
         factorize_symbolic_cholesky(a, faer::Side::Lower, SymmetricOrdering::Amd, params())
             .map_err(|e| format!("faer symbolic analysis: {e:?}"))?;
-    let (fwd, inv) = match symbolic.perm() {
-        Some(p) => {
-            let (f, i) = p.arrays();
-            (f.to_vec(), i.to_vec())
-        }
-        None => ((0..n).collect(), (0..n).collect()),
-    };
-    let factor_flops = factor_flops(&symbolic)?;
-    Ok(Analysis {
-        symbolic,
-        fwd,
-        inv,
-        used: FillOrdering::Amd,
-        factor_flops,
-    })
+    finish(symbolic, None, FillOrdering::Amd)
 }
 
 fn symbolic_nd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, String> {
@@ -176,20 +162,33 @@ fn symbolic_nd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysi
         params(),
     )
     .map_err(|e| format!("faer symbolic analysis: {e:?}"))?;
-    // faer may compose the given ordering with its own postorder: read it back.
-    let (fwd, inv) = match symbolic.perm() {
-        Some(p) => {
+    finish(symbolic, Some((fwd, inv)), FillOrdering::NestedDissection)
+}
+
+/// The [`Analysis`] of `symbolic`, with the permutation it holds (faer may compose a given
+/// ordering with its own postorder, so it is read back), else `given`, else the identity.
+fn finish(
+    symbolic: SymbolicCholesky<usize>,
+    given: Option<(Vec<usize>, Vec<usize>)>,
+    used: FillOrdering,
+) -> Result<Analysis, String> {
+    let (fwd, inv) = match (symbolic.perm(), given) {
+        (Some(p), _) => {
             let (f, i) = p.arrays();
             (f.to_vec(), i.to_vec())
         }
-        None => (fwd, inv),
+        (None, Some(g)) => g,
+        (None, None) => {
+            let n = symbolic.nrows();
+            ((0..n).collect(), (0..n).collect())
+        }
     };
     let factor_flops = factor_flops(&symbolic)?;
     Ok(Analysis {
         symbolic,
         fwd,
         inv,
-        used: FillOrdering::NestedDissection,
+        used,
         factor_flops,
     })
 }

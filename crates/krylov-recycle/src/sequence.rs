@@ -372,7 +372,6 @@ impl SequenceSolver {
         // (K_new u_new = f = K_old u_old), done in the update's own pass over the block's
         // tree path (forward) plus one backward solve; `setup_s` then holds both.
         let single = change.and_then(|ch| <&[SymBlock; 1]>::try_from(ch).ok());
-        let same_f = self.last_u.len() == f.len() && self.last_f == f;
         let mut corrected = false;
         let fresh = match (self.updatable.as_mut(), change) {
             (Some(c), Some(changes))
@@ -381,7 +380,7 @@ impl SequenceSolver {
                 let t = Instant::now();
                 let mut failed = false;
                 match single {
-                    Some([b]) if same_f => {
+                    Some([b]) if self.last_u.len() == f.len() && self.last_f == f => {
                         u.copy_from_slice(&self.last_u);
                         match c.update_and_solve_change(b, u) {
                             Ok(()) => corrected = true,
@@ -423,7 +422,7 @@ impl SequenceSolver {
         let c = self.updatable.as_mut().expect("built above");
         info.precond_nnz = c.stats().nnz_l;
         let t = Instant::now();
-        if fresh || !corrected {
+        if !corrected {
             u.copy_from_slice(f);
             c.solve_in_place(u).map_err(updown_error)?;
         }

@@ -627,12 +627,8 @@ impl UpdatableCholesky {
         self.check_solve(u.len(), "solution")?;
         self.check_change(change)?;
         let rhs = self.change_rhs(change, u);
-        self.work.y.fill(0.0);
-        for (&d, &v) in change.dofs.iter().zip(&rhs) {
-            self.work.y[self.perm_inv[d as usize]] += v;
-        }
-        let fused = self.update_impl(change, true);
-        let fused = match fused {
+        self.place_sparse(&change.dofs, &rhs);
+        let fused = match self.update_impl(change, true) {
             Ok(f) => f,
             Err(e) => {
                 self.work.rhs = rhs;
@@ -836,21 +832,26 @@ impl UpdatableCholesky {
     /// `work.y ← (P K Pᵀ)⁻¹ P b` for the sparse `b` of [`solve_sparse`](Self::solve_sparse)
     /// (arguments checked).
     fn sparse_solve(&mut self, dofs: &[u32], values: &[f64]) {
+        self.place_sparse(dofs, values);
         let sym = match self.symbolic.raw() {
             SymbolicCholeskyRaw::Supernodal(s) => s,
             SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
         };
         let work = &mut self.work;
-        work.y.fill(0.0);
-        for (&d, &v) in dofs.iter().zip(values) {
-            work.y[self.perm_inv[d as usize]] += v;
-        }
         let rows = dofs.iter().map(|&d| self.perm_inv[d as usize]);
         let (supernodes, entries) =
             solve::forward_sparse(sym, &self.layout, &self.values, rows, work);
         solve::backward(sym, &self.values, work);
         self.stats.last_sparse_supernodes = supernodes;
         self.stats.last_sparse_entries = entries;
+    }
+
+    /// `work.y ← P b` for the sparse `b` with `values` at `dofs` (repeated dofs add up).
+    fn place_sparse(&mut self, dofs: &[u32], values: &[f64]) {
+        self.work.y.fill(0.0);
+        for (&d, &v) in dofs.iter().zip(values) {
+            self.work.y[self.perm_inv[d as usize]] += v;
+        }
     }
 
     fn check_solve(&self, len: usize, what: &'static str) -> Result<(), UpdownError> {

@@ -116,9 +116,14 @@ struct Run {
 }
 
 fn solve(dir: &Path, solver: &str, systems: usize) -> Run {
-    let out_dir = dir.join(format!("u-{solver}"));
+    solve_with(dir, solver, &[], systems)
+}
+
+/// [`solve`] with more command-line arguments (they also name the solutions' directory).
+fn solve_with(dir: &Path, solver: &str, extra: &[&str], systems: usize) -> Run {
+    let out_dir = dir.join(format!("u-{solver}{}", extra.concat()));
     let tol = TOL.to_string();
-    let out = run(&[
+    let mut args = vec![
         "--dir",
         dir.to_str().unwrap(),
         "--solver",
@@ -128,7 +133,9 @@ fn solve(dir: &Path, solver: &str, systems: usize) -> Run {
         "--json",
         "--solutions",
         out_dir.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(
         out.status.success(),
@@ -366,32 +373,10 @@ fn malformed_inputs_fail_with_file_and_line() {
 fn direct_update_orderings_agree_and_a_bad_ordering_is_refused() {
     let dir = tmp("orderings");
     generate(&dir, 400, 4, "dk");
-    let mut solutions = Vec::new();
-    for ordering in ["amd", "nd"] {
-        let out_dir = dir.join(format!("u-{ordering}"));
-        let out = run(&[
-            "--dir",
-            dir.to_str().unwrap(),
-            "--solver",
-            "direct-update",
-            "--ordering",
-            ordering,
-            "--json",
-            "--solutions",
-            out_dir.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{ordering}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let u: Vec<Vec<f64>> = (0..4)
-            .map(|s| mtx::read_vector(out_dir.join(format!("u_{s:04}.mtx"))).unwrap())
-            .collect();
-        solutions.push(u);
-    }
+    let amd = solve_with(&dir, "direct-update", &["--ordering", "amd"], 4);
+    let nd = solve_with(&dir, "direct-update", &["--ordering", "nd"], 4);
     for s in 0..4 {
-        let d = rel_diff(&solutions[0][s], &solutions[1][s]);
+        let d = rel_diff(&amd.solutions[s], &nd.solutions[s]);
         assert!(d <= 1e-10, "system {s}: amd vs nd differ by {d:e}");
     }
     let out = run(&[

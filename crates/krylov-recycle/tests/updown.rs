@@ -344,12 +344,18 @@ fn disconnecting_removal_is_refused_and_rolled_back() {
     assert!(rel_err(&solve(&mut chol, &b), &before) <= 1e-10);
 }
 
+/// Ten times the removal of beam 30: leaves `K` indefinite.
+fn indefinite_removal(lat: &Lattice2d) -> SymBlock {
+    let mut change = synthetic::removal(&lat.elements[30]);
+    change.block.iter_mut().for_each(|v| *v *= 10.0);
+    change
+}
+
 #[test]
 fn indefinite_downdate_is_an_error_not_nan() {
     let lat = synthetic::beam_lattice_2d(8, 8, 6);
     let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
-    let mut change = synthetic::removal(&lat.elements[30]);
-    change.block.iter_mut().for_each(|v| *v *= 10.0);
+    let change = indefinite_removal(&lat);
     assert!(matches!(
         chol.update(&change),
         Err(UpdownError::NotPositiveDefinite { .. })
@@ -370,8 +376,7 @@ fn refused_downdate_without_rollback_leaves_no_factor_until_refactor() {
         ..UpdownParams::default()
     };
     let mut chol = UpdatableCholesky::with_params(&lat.matrix, params).unwrap();
-    let mut change = synthetic::removal(&lat.elements[30]);
-    change.block.iter_mut().for_each(|v| *v *= 10.0);
+    let change = indefinite_removal(&lat);
     assert!(matches!(
         chol.update(&change),
         Err(UpdownError::NotPositiveDefinite { .. })
@@ -744,8 +749,7 @@ fn fused_update_refused_leaves_u_unchanged() {
     let b = vec![1.0; lat.matrix.nrows];
     let mut u = solve(&mut chol, &b);
     let before = u.clone();
-    let mut change = synthetic::removal(&lat.elements[30]);
-    change.block.iter_mut().for_each(|v| *v *= 10.0);
+    let change = indefinite_removal(&lat);
     assert!(matches!(
         chol.update_and_solve_change(&change, &mut u),
         Err(UpdownError::NotPositiveDefinite { .. })

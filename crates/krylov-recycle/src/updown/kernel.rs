@@ -336,32 +336,26 @@ fn rotate_rows<const R: usize, const FWD: bool>(
         let t = terms.next().expect("R terms in the panel");
         &mut t[lo..]
     });
-    if FWD {
+    // Without FWD the right-hand side is an empty slice that is never touched.
+    let (py, yj): (&mut [f64], f64) = if FWD {
         let py = terms.next().expect("the right-hand side in the panel");
         let yj = py[lo - 1] / d;
         py[lo - 1] = yj;
-        let py = &mut py[lo..];
-        for t in 0..len {
-            let mut v = col[t];
-            for q in 0..R {
-                let [inv_c, c, s, sigma_s] = rot[q];
-                let x = ws[q][t];
-                v = (v + sigma_s * x) * inv_c;
-                ws[q][t] = c * x - s * v;
-            }
-            col[t] = v;
-            py[t] -= v * yj;
-        }
+        (&mut py[lo..], yj)
     } else {
-        for t in 0..len {
-            let mut v = col[t];
-            for q in 0..R {
-                let [inv_c, c, s, sigma_s] = rot[q];
-                let x = ws[q][t];
-                v = (v + sigma_s * x) * inv_c;
-                ws[q][t] = c * x - s * v;
-            }
-            col[t] = v;
+        (&mut [], 0.0)
+    };
+    for t in 0..len {
+        let mut v = col[t];
+        for q in 0..R {
+            let [inv_c, c, s, sigma_s] = rot[q];
+            let x = ws[q][t];
+            v = (v + sigma_s * x) * inv_c;
+            ws[q][t] = c * x - s * v;
+        }
+        col[t] = v;
+        if FWD {
+            py[t] -= v * yj;
         }
     }
 }
