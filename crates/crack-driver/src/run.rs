@@ -577,12 +577,15 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     let problem = Problem::build(&config)?;
     let mut state = State::new(&problem);
     let mut meta = run_meta(&problem, options);
+    let mut auto_analysis = None;
     if params.strategy == Strategy::Auto {
         let krylov_recycle::auto::Decision {
             strategy: chosen,
             ordering,
             reason,
+            analysis,
         } = krylov_recycle::auto::decide(&state.k, &params);
+        auto_analysis = analysis;
         tracing::info!(strategy = chosen.name(), %reason, "auto strategy");
         params.strategy = chosen;
         if chosen == Strategy::DirectUpdate {
@@ -622,6 +625,9 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         .then(|| Certifier::new(&problem, options.certify_load_tol));
     let mut certified_steps = 0;
     let mut solver = SequenceSolver::new(params);
+    if let Some(a) = auto_analysis {
+        solver.reuse_analysis(a);
+    }
     let mut u = vec![0.0; problem.dofmap.n_free];
     let mut totals = Totals::default();
     let mut peak_force = done_steps.iter().fold(0.0f64, |m, s| m.max(s.force));

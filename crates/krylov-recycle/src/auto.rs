@@ -41,14 +41,15 @@
 //! estimates, for logs.
 //!
 //! # Commentary
-//! The symbolic analysis is repeated by `UpdatableCholesky::new` when direct is chosen,
-//! with only the ordering [`decide`] settled on (so `FillOrdering::Auto` does not analyse
-//! both again); it is a small fraction of the numeric factorisation.
+//! When direct is chosen, [`Decision::analysis`] carries the symbolic analysis on, so the
+//! factorisation does not repeat it (hand it to
+//! [`SequenceSolver::reuse_analysis`](crate::SequenceSolver::reuse_analysis); the
+//! sequence solver's own `Auto` does so itself): on PB that is 5 s of nested dissection.
 
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 
 use crate::csr::CsrMatrix;
-use crate::ordering::FillOrdering;
+use crate::ordering::{Analysis, FillOrdering};
 #[cfg(doc)]
 use crate::params::AutoParams;
 use crate::params::{Params, Strategy};
@@ -72,6 +73,14 @@ pub struct FactorEstimate {
 /// # Errors
 /// A message when METIS or faer's analysis fails (index overflow, out of memory).
 pub fn estimate_factor(k: &CsrMatrix, ordering: FillOrdering) -> Result<FactorEstimate, String> {
+    estimate_with_analysis(k, ordering).map(|(e, _)| e)
+}
+
+/// [`estimate_factor`] and the analysis it was made from.
+fn estimate_with_analysis(
+    k: &CsrMatrix,
+    ordering: FillOrdering,
+) -> Result<(FactorEstimate, Analysis), String> {
     let n = k.nrows;
     // A symmetric pattern: the CSR rows are the columns of the same matrix.
     let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
@@ -87,12 +96,13 @@ pub fn estimate_factor(k: &CsrMatrix, ordering: FillOrdering) -> Result<FactorEs
         nnz_l += w * (w + 1) / 2 + w * h;
         idx += h;
     }
-    Ok(FactorEstimate {
+    let estimate = FactorEstimate {
         nnz_l,
         bytes: 8 * (len_val as u64 + idx as u64 + n as u64),
         factor_flops: a.factor_flops,
         ordering: a.used,
-    })
+    };
+    Ok((estimate, a))
 }
 
 /// Half of `MemTotal` from `/proc/meminfo`, or 8 GiB.
@@ -114,7 +124,7 @@ pub fn choose(k: &CsrMatrix, params: &Params) -> (Strategy, String) {
 }
 
 /// What [`decide`] chose.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub struct Decision {
     /// The strategy to run.
     pub strategy: Strategy,
@@ -124,32 +134,40 @@ pub struct Decision {
     pub ordering: FillOrdering,
     /// Why, for logs.
     pub reason: String,
+    /// With [`Strategy::DirectUpdate`]: the symbolic analysis the choice was made from,
+    /// for [`SequenceSolver::reuse_analysis`](crate::SequenceSolver::reuse_analysis).
+    pub analysis: Option<Analysis>,
 }
 
 /// [`choose`], also returning the ordering the symbolic analysis settled on.
 pub fn decide(k: &CsrMatrix, params: &Params) -> Decision {
-    let (strategy, ordering, reason) = decide_inner(k, params);
+    let (strategy, ordering, reason, analysis) = decide_inner(k, params);
     Decision {
         strategy,
         ordering,
         reason,
+        analysis: analysis.filter(|_| strategy == Strategy::DirectUpdate),
     }
 }
 
-fn decide_inner(k: &CsrMatrix, params: &Params) -> (Strategy, FillOrdering, String) {
+fn decide_inner(
+    k: &CsrMatrix,
+    params: &Params,
+) -> (Strategy, FillOrdering, String, Option<Analysis>) {
     let ap = &params.auto;
     let krylov = match ap.krylov {
         Strategy::Auto => Strategy::SrksAdaptive,
         s => s,
     };
     let budget = ap.memory_budget.unwrap_or_else(default_memory_budget);
-    let est = match estimate_factor(k, params.ordering) {
+    let (est, analysis) = match estimate_with_analysis(k, params.ordering) {
         Ok(e) => e,
         Err(e) => {
             return (
                 krylov,
                 params.ordering,
                 format!("{}: symbolic Cholesky analysis failed ({e})", krylov.name()),
+                None,
             );
         }
     };
@@ -165,6 +183,7 @@ fn decide_inner(k: &CsrMatrix, params: &Params) -> (Strategy, FillOrdering, Stri
                 human(est.bytes),
                 human(budget)
             ),
+            None,
         );
     }
     let n = k.nrows as f64;
@@ -201,6 +220,7 @@ fn decide_inner(k: &CsrMatrix, params: &Params) -> (Strategy, FillOrdering, Stri
             it,
             ap.expected_systems
         ),
+        Some(analysis),
     )
 }
 

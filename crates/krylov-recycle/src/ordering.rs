@@ -108,6 +108,22 @@ pub struct Analysis {
     pub used: FillOrdering,
     /// Flops of the numeric factorisation, `Σ_j c_j²` over the column counts `c_j`.
     pub factor_flops: f64,
+    /// Fingerprint of the pattern analysed ([`pattern_fingerprint`]), so that an analysis
+    /// handed on to a factorisation can be checked against its matrix.
+    pub pattern: u64,
+}
+
+/// A 64-bit fingerprint (FNV-1a over the dimension and both index arrays) of a pattern.
+pub fn pattern_fingerprint(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |x: usize| {
+        h ^= x as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    };
+    eat(n);
+    col_ptr.iter().for_each(|&x| eat(x));
+    row_idx.iter().for_each(|&x| eat(x));
+    h
 }
 
 /// Symbolic supernodal analysis of the symmetric pattern `(col_ptr, row_idx)` of an
@@ -123,17 +139,36 @@ pub fn analyse(
     row_idx: &[usize],
     ordering: FillOrdering,
 ) -> Result<Analysis, String> {
-    match ordering {
+    let mut a = match ordering {
         FillOrdering::Amd => symbolic_amd(n, col_ptr, row_idx),
         FillOrdering::NestedDissection => symbolic_nd(n, col_ptr, row_idx),
         FillOrdering::Auto => {
-            let amd = symbolic_amd(n, col_ptr, row_idx)?;
-            match symbolic_nd(n, col_ptr, row_idx) {
+            // The two analyses are independent: run them at once when there is a second
+            // core (the choice, and so the result, is the same either way).
+            let (amd, nd) = if std::thread::available_parallelism().is_ok_and(|p| p.get() > 1) {
+                std::thread::scope(|sc| {
+                    let nd = sc.spawn(|| symbolic_nd(n, col_ptr, row_idx));
+                    let amd = symbolic_amd(n, col_ptr, row_idx);
+                    let nd = nd
+                        .join()
+                        .unwrap_or_else(|_| Err("nested dissection panicked".into()));
+                    (amd, nd)
+                })
+            } else {
+                (
+                    symbolic_amd(n, col_ptr, row_idx),
+                    symbolic_nd(n, col_ptr, row_idx),
+                )
+            };
+            let amd = amd?;
+            match nd {
                 Ok(nd) if nd.factor_flops < amd.factor_flops => Ok(nd),
                 _ => Ok(amd),
             }
         }
-    }
+    }?;
+    a.pattern = pattern_fingerprint(n, col_ptr, row_idx);
+    Ok(a)
 }
 
 fn params() -> CholeskySymbolicParams<'static> {
@@ -190,6 +225,7 @@ fn finish(
         inv,
         used,
         factor_flops,
+        pattern: 0,
     })
 }
 

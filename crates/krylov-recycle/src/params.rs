@@ -201,7 +201,9 @@ pub struct Params {
     pub use_initial_guess: bool,
     /// Worker threads for SpMV / projector / reductions; results are identical bit for
     /// bit whatever the count (fixed chunking, fixed reduction order). The incomplete
-    /// Cholesky and its triangular solves are sequential. Default `1`.
+    /// Cholesky and its triangular solves are sequential. `DirectUpdate` gives them to
+    /// its factor ([`crate::updown::UpdownParams::threads`]: factorisation, update
+    /// sweep, backward solve). Default `1`.
     pub threads: usize,
     /// `SrksExplicit`: recompute `CᵀK` and `CᵀKC` from `K` on the `e`-th system after the
     /// last recomputation (instead of updating) to bound the drift of the accumulated

@@ -56,6 +56,8 @@ pub struct SequenceSolver {
     /// `DirectUpdate`: the last solution and right-hand side.
     last_u: Vec<f64>,
     last_f: Vec<f64>,
+    /// A symbolic analysis for the next `DirectUpdate` factorisation.
+    analysis: Option<crate::ordering::Analysis>,
 }
 
 /// What the test of [`SequenceSolver::solve_certified`] sees after each iteration.
@@ -108,6 +110,7 @@ impl SequenceSolver {
             lambda_min: None,
             last_u: Vec::new(),
             last_f: Vec::new(),
+            analysis: None,
             params,
         }
     }
@@ -158,6 +161,15 @@ impl SequenceSolver {
     /// Systems solved successfully since the start of the sequence.
     pub fn systems_solved(&self) -> usize {
         self.systems
+    }
+
+    /// Gives the first `DirectUpdate` factorisation a symbolic analysis made earlier of
+    /// the first matrix's pattern (typically [`crate::auto::Decision::analysis`], when
+    /// the caller ran [`crate::auto::decide`] itself to log the choice), so that it is
+    /// not repeated. It is checked against the matrix's pattern and ignored if it does
+    /// not match.
+    pub fn reuse_analysis(&mut self, analysis: crate::ordering::Analysis) {
+        self.analysis = Some(analysis);
     }
 
     /// What [`Strategy::Auto`] chose for the current sequence and why (the reason names
@@ -290,6 +302,7 @@ impl SequenceSolver {
                 self.params.ordering = d.ordering;
             }
             self.chosen = Some((d.strategy, d.reason));
+            self.analysis = d.analysis;
         }
         let res = match self.active {
             Strategy::Direct => self.solve_direct(k, f, u),
@@ -410,10 +423,13 @@ impl SequenceSolver {
                     let up = UpdownParams {
                         ordering: self.params.ordering,
                         rollback: false,
+                        threads: self.params.threads,
                         ..UpdownParams::default()
                     };
-                    self.updatable =
-                        Some(UpdatableCholesky::with_params(k, up).map_err(updown_error)?);
+                    self.updatable = Some(
+                        UpdatableCholesky::with_analysis(k, up, self.analysis.take())
+                            .map_err(updown_error)?,
+                    );
                 }
             }
             info.precond_s = t.elapsed().as_secs_f64();

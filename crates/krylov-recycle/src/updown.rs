@@ -182,6 +182,11 @@ pub struct UpdownParams {
     /// factor ([`UpdownError::NoFactor`] until [`UpdatableCholesky::refactor`]), and each
     /// update skips a copy of the columns it rewrites (0.3 s of a 2.9 s step on PB).
     pub rollback: bool,
+    /// Threads for the factorisation (faer's), the update sweep and the backward solve.
+    /// Default 1. Results are bitwise the same for every count: the sweep splits each
+    /// supernode's rows, the backward solve independent subtrees, and faer's parallel
+    /// dense kernels split output blocks, so no sum changes order (tested).
+    pub threads: usize,
 }
 
 impl Default for UpdownParams {
@@ -191,6 +196,7 @@ impl Default for UpdownParams {
             eig_drop: 1e-13,
             ordering: FillOrdering::Auto,
             rollback: true,
+            threads: 1,
         }
     }
 }
@@ -222,6 +228,11 @@ pub struct UpdownStats {
     pub last_update_columns: usize,
     /// Entries of L rewritten by the last update.
     pub last_update_entries: usize,
+    /// Column blocks of the last update whose rows were split between threads (0 with
+    /// one thread).
+    pub last_update_split_blocks: usize,
+    /// Subtrees the backward solve runs on separate threads (0: it runs on one).
+    pub backward_subtrees: usize,
     /// Seconds spent in updates since the last (re)factorisation.
     pub update_seconds_since_refactor: f64,
     /// Supernodes visited by the forward pass of the last sparse solve
@@ -251,6 +262,16 @@ pub struct UpdatableCholesky {
     work: solve::Work,
     valid: bool,
     stats: UpdownStats,
+    /// Worker pool when `params.threads > 1`.
+    pool: Option<rayon::ThreadPool>,
+}
+
+/// Runs `f` inside `pool` when there is one (so the Rayon calls in it use that pool).
+fn in_pool<T: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> T + Send) -> T {
+    match pool {
+        Some(p) => p.install(f),
+        None => f(),
+    }
 }
 
 impl std::fmt::Debug for UpdatableCholesky {
@@ -333,13 +354,44 @@ impl UpdatableCholesky {
     /// # Errors
     /// As [`new`](Self::new).
     pub fn with_params(k: &CsrMatrix, params: UpdownParams) -> Result<Self, UpdownError> {
+        Self::with_analysis(k, params, None)
+    }
+
+    /// [`with_params`](Self::with_params) reusing a symbolic analysis of `k`'s pattern
+    /// made earlier by [`ordering::analyse`] (for instance by [`crate::auto::decide`]), so
+    /// that it is not repeated (seconds on a large 3D problem). An analysis of another
+    /// pattern (its [`ordering::Analysis::pattern`] fingerprint differs) is ignored and the
+    /// pattern analysed afresh with `params.ordering`.
+    ///
+    /// # Errors
+    /// As [`new`](Self::new).
+    pub fn with_analysis(
+        k: &CsrMatrix,
+        params: UpdownParams,
+        analysis: Option<ordering::Analysis>,
+    ) -> Result<Self, UpdownError> {
         validate(k)?;
         let t0 = Instant::now();
         let col_ptr = k.row_ptr.clone();
         let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
-        let (symbolic, layout, perm_fwd, perm_inv, ordering_used) =
-            analyse(k.nrows, &col_ptr, &row_idx, params.ordering)?;
+        let analysis = analysis.filter(|a| {
+            a.symbolic.nrows() == k.nrows
+                && a.pattern == ordering::pattern_fingerprint(k.nrows, &col_ptr, &row_idx)
+        });
+        let (symbolic, layout, perm_fwd, perm_inv, ordering_used) = match analysis {
+            Some(a) => with_layout(a)?,
+            None => analyse(k.nrows, &col_ptr, &row_idx, params.ordering)?,
+        };
         let symbolic_seconds = t0.elapsed().as_secs_f64();
+        let pool = match params.threads {
+            0 | 1 => None,
+            t => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .map_err(faer_err)?,
+            ),
+        };
         let mut this = Self {
             n: k.nrows,
             params,
@@ -356,6 +408,7 @@ impl UpdatableCholesky {
             work: solve::Work::default(),
             valid: false,
             stats: UpdownStats::default(),
+            pool,
         };
         this.alloc_workspace()?;
         this.numeric(&k.values)?;
@@ -363,15 +416,23 @@ impl UpdatableCholesky {
         Ok(this)
     }
 
+    /// faer's parallelism for the factorisation.
+    fn par(&self) -> Par {
+        match self.params.threads {
+            0 | 1 => Par::Seq,
+            t => Par::rayon(t),
+        }
+    }
+
     fn alloc_workspace(&mut self) -> Result<(), UpdownError> {
         let req = StackReq::any_of(&[
             self.symbolic
-                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+                .factorize_numeric_llt_scratch::<f64>(self.par(), Default::default()),
             self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]);
         self.mem = MemBuffer::try_new(req).map_err(faer_err)?;
         self.scratch.w.clear();
-        self.work = solve::Work::new(self.supernodal(), &self.layout);
+        self.work = solve::Work::new(self.supernodal(), &self.layout, self.params.threads);
         Ok(())
     }
 
@@ -385,16 +446,19 @@ impl UpdatableCholesky {
             SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx),
             vals,
         );
-        let stack = MemStack::new(&mut self.mem);
-        let res = self.symbolic.factorize_numeric_llt::<f64>(
-            &mut self.values,
-            a,
-            Side::Lower,
-            Default::default(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
+        let par = self.par();
+        let (symbolic, values, mem) = (&self.symbolic, &mut self.values, &mut self.mem);
+        let res = in_pool(self.pool.as_ref(), || {
+            symbolic.factorize_numeric_llt::<f64>(
+                values,
+                a,
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(mem),
+                Default::default(),
+            )
+        });
         if let Err(LltError::NonPositivePivot { index }) = res {
             return Err(UpdownError::NotPositiveDefinite {
                 dof: self.perm_fwd[index],
@@ -414,6 +478,7 @@ impl UpdatableCholesky {
             nnz_l,
             supernodes: sym.n_supernodes(),
             ordering: self.ordering_used,
+            backward_subtrees: self.work.backward_subtrees(),
             symbolic_seconds: 0.0,
             numeric_seconds: t0.elapsed().as_secs_f64(),
             ..UpdownStats::default()
@@ -540,7 +605,7 @@ impl UpdatableCholesky {
             SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
         };
         self.scratch.begin(self.params.rollback);
-        let mut sweep = (0, 0);
+        let mut sweep = (0, 0, 0);
         let chunks = rank.div_ceil(kernel::MAX_CHUNK);
         for (c, chunk) in terms.chunks(kernel::MAX_CHUNK).enumerate() {
             let r = chunk.len();
@@ -551,19 +616,27 @@ impl UpdatableCholesky {
                 }
             }
             let sigma: Vec<f64> = chunk.iter().map(|&q| lambda[q].signum()).collect();
-            match kernel::rank_update(
-                sym,
-                &self.layout,
-                &mut self.values,
-                start,
-                &sigma,
-                self.params.min_pivot_ratio,
-                &mut self.scratch,
-                (forward && c + 1 == chunks).then_some(&mut self.work.y[..]),
-            ) {
+            let (layout, values, scratch) = (&self.layout, &mut self.values, &mut self.scratch);
+            let y = (forward && c + 1 == chunks).then_some(&mut self.work.y[..]);
+            let (min_pivot_ratio, threads) = (self.params.min_pivot_ratio, self.params.threads);
+            let swept = in_pool(self.pool.as_ref(), || {
+                kernel::rank_update(
+                    sym,
+                    layout,
+                    values,
+                    start,
+                    &sigma,
+                    min_pivot_ratio,
+                    scratch,
+                    y,
+                    threads,
+                )
+            });
+            match swept {
                 Ok(sw) => {
                     sweep.0 += sw.columns;
                     sweep.1 += sw.entries;
+                    sweep.2 += sw.split_blocks;
                 }
                 Err(column) => {
                     if self.params.rollback {
@@ -586,6 +659,7 @@ impl UpdatableCholesky {
         st.last_update_seconds = dt;
         st.last_update_columns = sweep.0;
         st.last_update_entries = sweep.1;
+        st.last_update_split_blocks = sweep.2;
         st.update_seconds_since_refactor += dt;
         Ok(forward)
     }
@@ -640,7 +714,7 @@ impl UpdatableCholesky {
                 SymbolicCholeskyRaw::Supernodal(s) => s,
                 SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
             };
-            solve::backward(sym, &self.values, &mut self.work);
+            solve::backward(sym, &self.values, &mut self.work, self.pool.as_ref());
         } else {
             self.sparse_solve(&change.dofs, &rhs);
         }
@@ -708,7 +782,7 @@ impl UpdatableCholesky {
             *y = rhs[d];
         }
         solve::forward(sym, &self.values, work);
-        solve::backward(sym, &self.values, work);
+        solve::backward(sym, &self.values, work, self.pool.as_ref());
         for (x, &i) in rhs.iter_mut().zip(&self.perm_inv) {
             *x = work.y[i];
         }
@@ -841,7 +915,7 @@ impl UpdatableCholesky {
         let rows = dofs.iter().map(|&d| self.perm_inv[d as usize]);
         let (supernodes, entries) =
             solve::forward_sparse(sym, &self.layout, &self.values, rows, work);
-        solve::backward(sym, &self.values, work);
+        solve::backward(sym, &self.values, work, self.pool.as_ref());
         self.stats.last_sparse_supernodes = supernodes;
         self.stats.last_sparse_entries = entries;
     }
@@ -974,7 +1048,11 @@ fn analyse(
     row_idx: &[usize],
     ordering: FillOrdering,
 ) -> Result<Analysis, UpdownError> {
-    let a = ordering::analyse(n, col_ptr, row_idx, ordering).map_err(UpdownError::Faer)?;
+    with_layout(ordering::analyse(n, col_ptr, row_idx, ordering).map_err(UpdownError::Faer)?)
+}
+
+/// The parts of `a` the factor keeps, with the supernode layout.
+fn with_layout(a: ordering::Analysis) -> Result<Analysis, UpdownError> {
     let layout = match a.symbolic.raw() {
         SymbolicCholeskyRaw::Supernodal(s) => kernel::Layout::new(s).map_err(UpdownError::Faer)?,
         SymbolicCholeskyRaw::Simplicial(_) => {

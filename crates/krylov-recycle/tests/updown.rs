@@ -761,3 +761,101 @@ fn fused_update_refused_leaves_u_unchanged() {
         Err(UpdownError::DimensionMismatch { .. })
     ));
 }
+
+/// Threads change nothing: with 1 and 3 threads (an odd count, so the row splits are
+/// uneven) the factor, the factor after each update and every solution are bitwise
+/// equal, for both orderings. The lattice is large enough that the sweep splits the rows
+/// of its wider supernodes and the backward solve runs subtrees apart (both asserted
+/// through the stats, so the parallel code is known to have run).
+#[test]
+fn threads_give_bitwise_the_same_factor_updates_and_solves() {
+    for ordering in [FillOrdering::Amd, FillOrdering::NestedDissection] {
+        let lat = synthetic::beam_lattice_2d(90, 80, 8);
+        let k = lat.matrix.clone();
+        let n = k.nrows;
+        let params = |threads| UpdownParams {
+            ordering,
+            threads,
+            ..UpdownParams::default()
+        };
+        let mut one = UpdatableCholesky::with_params(&k, params(1)).unwrap();
+        let mut three = UpdatableCholesky::with_params(&k, params(3)).unwrap();
+        assert_eq!(one.stats().backward_subtrees, 0);
+        assert!(three.stats().backward_subtrees >= 2, "{ordering}: no split");
+        assert_eq!(
+            one.factor_csc().2,
+            three.factor_csc().2,
+            "{ordering}: factor"
+        );
+        let mut rng = Rng(0x51ed_270b);
+        let f: Vec<f64> = (0..n).map(|_| rng.f64()).collect();
+        let mut u1 = solve(&mut one, &f);
+        let mut u3 = solve(&mut three, &f);
+        assert_eq!(u1, u3, "{ordering}: first solve");
+        let mut alive = vec![true; lat.elements.len()];
+        let mut split = 0;
+        for step in 0..12 {
+            let e = pick_removal(&lat, &mut alive, &mut rng);
+            let change = synthetic::removal(&lat.elements[e]);
+            if step % 2 == 0 {
+                one.update_and_solve_change(&change, &mut u1).unwrap();
+                three.update_and_solve_change(&change, &mut u3).unwrap();
+            } else {
+                one.update(&change).unwrap();
+                three.update(&change).unwrap();
+                one.solve_change_in_place(&change, &mut u1).unwrap();
+                three.solve_change_in_place(&change, &mut u3).unwrap();
+            }
+            assert_eq!(one.stats().last_update_split_blocks, 0);
+            split += three.stats().last_update_split_blocks;
+            assert_eq!(u1, u3, "{ordering}, step {step}: solutions");
+        }
+        assert!(split > 0, "{ordering}: no sweep was split between threads");
+        assert_eq!(
+            one.factor_csc().2,
+            three.factor_csc().2,
+            "{ordering}: updated"
+        );
+        let mut x1 = f.clone();
+        let mut x3 = f.clone();
+        one.solve_in_place(&mut x1).unwrap();
+        three.solve_in_place(&mut x3).unwrap();
+        assert_eq!(x1, x3, "{ordering}: full solve after the updates");
+    }
+}
+
+/// An analysis handed on (as `auto::decide` does) gives bitwise the factor of a fresh
+/// analysis; one of another pattern of the same size is recognised by its fingerprint
+/// and ignored.
+#[test]
+fn a_reused_analysis_gives_the_same_factor_and_a_foreign_one_is_ignored() {
+    use krylov_recycle::ordering;
+    let analyse = |k: &CsrMatrix, o| {
+        let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
+        ordering::analyse(k.nrows, &k.row_ptr, &row_idx, o).unwrap()
+    };
+    let k = synthetic::beam_lattice_2d(20, 18, 4).matrix;
+    let other = synthetic::beam_lattice_2d(18, 20, 4).matrix;
+    assert_eq!(k.nrows, other.nrows, "same size, other pattern");
+    for o in [FillOrdering::Amd, FillOrdering::NestedDissection] {
+        let params = UpdownParams {
+            ordering: o,
+            ..UpdownParams::default()
+        };
+        let fresh = UpdatableCholesky::with_params(&k, params).unwrap();
+        let reused = UpdatableCholesky::with_analysis(&k, params, Some(analyse(&k, o))).unwrap();
+        assert_eq!(reused.permutation(), fresh.permutation(), "{o}");
+        assert_eq!(reused.factor_csc(), fresh.factor_csc(), "{o}");
+        // The foreign analysis is of the other ordering: were it used, the
+        // permutation would differ.
+        let foreign = match o {
+            FillOrdering::Amd => FillOrdering::NestedDissection,
+            _ => FillOrdering::Amd,
+        };
+        let ignored =
+            UpdatableCholesky::with_analysis(&k, params, Some(analyse(&other, foreign))).unwrap();
+        assert_eq!(ignored.stats().ordering, o);
+        assert_eq!(ignored.permutation(), fresh.permutation(), "{o}");
+        assert_eq!(ignored.factor_csc(), fresh.factor_csc(), "{o}");
+    }
+}

@@ -111,6 +111,27 @@ pub(super) struct Sweep {
     pub columns: usize,
     /// Entries of L rewritten.
     pub entries: usize,
+    /// Column blocks whose rows below were split between threads.
+    pub split_blocks: usize,
+}
+
+/// Columns of a supernode processed together: their rotations are found on the block's
+/// own rows, then applied to all rows below it in one pass (split between threads).
+const COL_BLOCK: usize = 64;
+
+/// Entries below a column block (columns × rows) from which that pass is split between
+/// threads; smaller ones are not worth a fork–join.
+pub(super) const PAR_MIN_ENTRIES: usize = 1 << 14;
+
+/// What one column does to the rows below its diagonal.
+#[derive(Clone, Copy)]
+enum ColOp<const R: usize> {
+    /// Nothing: no term touches it and the forward substitution passes a zero.
+    Skip,
+    /// The column is unchanged; the forward substitution eliminates `yj` with it.
+    Pass { yj: f64 },
+    /// Rotations `[1/c, c, s, σ s]` per term, then (FWD) the elimination of `yj`.
+    Rotate { rot: [[f64; 4]; R], yj: f64 },
 }
 
 /// `L Lᵀ ← L Lᵀ + Σ_q σ_q w_q w_qᵀ` for the `sigma.len() ≤ MAX_CHUNK` vectors stored in
@@ -126,6 +147,12 @@ pub(super) struct Sweep {
 /// path — the rows it reads are the ones it has just rewritten — so that a following
 /// backward solve gives `K_new⁻¹ y`. Only valid when this sweep is the last one of the
 /// update.
+///
+/// With `threads > 1` (called inside a Rayon pool of that many threads) the rows below
+/// each block of [`COL_BLOCK`] columns are split between the threads. Every row sees the
+/// same operations in the same order as with one thread, so the result is bitwise the
+/// same.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn rank_update(
     sym: &SymbolicSupernodalCholesky<usize>,
     layout: &Layout,
@@ -135,6 +162,7 @@ pub(super) fn rank_update(
     min_pivot_ratio: f64,
     scratch: &mut Scratch,
     y: Option<&mut [f64]>,
+    threads: usize,
 ) -> Result<Sweep, usize> {
     macro_rules! dispatch {
         ($($r:literal)*) => {
@@ -148,6 +176,7 @@ pub(super) fn rank_update(
                     min_pivot_ratio,
                     scratch,
                     &mut [],
+                    threads,
                 ),
                 ($r, Some(y)) => sweep::<$r, true>(
                     sym,
@@ -158,6 +187,7 @@ pub(super) fn rank_update(
                     min_pivot_ratio,
                     scratch,
                     y,
+                    threads,
                 ),)*
                 (r, _) => panic!("chunk of {r} terms exceeds MAX_CHUNK"),
             }
@@ -166,15 +196,26 @@ pub(super) fn rank_update(
     dispatch!(1 2 3 4 5 6 7 8)
 }
 
+/// A pointer shared by the threads of one fork–join; each touches its own rows only.
+#[derive(Clone, Copy)]
+struct Shared(*mut f64);
+// SAFETY: used only to give threads disjoint row ranges of the same buffers (see
+// `apply_rows`), and only while the owner is borrowed mutably by the fork–join.
+unsafe impl Send for Shared {}
+unsafe impl Sync for Shared {}
+
 /// [`rank_update`] with the number of terms known at compile time, so the per-row
 /// rotations stay in registers.
 ///
 /// Each supernode on the path is done on a dense panel: the `R` update vectors,
 /// restricted to the supernode's rows (its own columns, then its pattern), are gathered
-/// term by term into `scratch.panel`, every column of the supernode from the entry column
-/// on is rotated against the panel — contiguous rows for every term, which the compiler
-/// vectorises — and the pattern rows are scattered back. The arithmetic, and so the
-/// result, is the same as rotating row by row in the global vectors.
+/// term by term into `scratch.panel`. The columns are then taken in blocks of
+/// [`COL_BLOCK`]: each column's rotations are found from its diagonal and applied to the
+/// rows of the block below it, one column after the other; then the rows below the block
+/// are rotated by the block's columns in order, in one pass (the part split between
+/// threads). Finally the pattern rows are scattered back. The arithmetic of each row, and
+/// so the result, is the same as rotating column by column in the global vectors.
+#[allow(clippy::too_many_arguments)]
 fn sweep<const R: usize, const FWD: bool>(
     sym: &SymbolicSupernodalCholesky<usize>,
     layout: &Layout,
@@ -184,6 +225,7 @@ fn sweep<const R: usize, const FWD: bool>(
     min_pivot_ratio: f64,
     scratch: &mut Scratch,
     y: &mut [f64],
+    threads: usize,
 ) -> Result<Sweep, usize> {
     let Scratch {
         w,
@@ -236,61 +278,46 @@ fn sweep<const R: usize, const FWD: bool>(
                 *p = y[i];
             }
         }
+        let block = &mut values[base..last];
+        let panel = &mut panel[..slots * ld];
         let mut result = Ok(());
-        for jj in j0..ncols {
-            let jg = begin + jj;
-            let col = &mut values[base + jj * ld..base + (jj + 1) * ld];
-            let wj: [f64; R] = std::array::from_fn(|q| panel[q * ld + jj]);
-            if wj.iter().all(|&x| x == 0.0) {
-                if FWD {
-                    // Column unchanged; the forward substitution still passes through it.
-                    let py = &mut panel[R * ld..(R + 1) * ld];
-                    let yj = py[jj] / col[jj];
-                    py[jj] = yj;
-                    if yj != 0.0 {
-                        for (yt, &l) in py[jj + 1..ld].iter_mut().zip(&col[jj + 1..]) {
-                            *yt -= l * yj;
-                        }
+        let mut c0 = j0;
+        while c0 < ncols && result.is_ok() {
+            let c1 = (c0 + COL_BLOCK).min(ncols);
+            let mut ops = [ColOp::<R>::Skip; COL_BLOCK];
+            for jj in c0..c1 {
+                let op = match column_op::<R, FWD>(block, panel, ld, jj, sigma, min_pivot_ratio) {
+                    Ok(op) => op,
+                    Err(()) => {
+                        result = Err(begin + jj);
+                        break;
                     }
+                };
+                if let ColOp::Rotate { .. } = op {
+                    out.columns += 1;
+                    out.entries += ld - jj;
                 }
-                continue;
-            }
-            // The diagonal sees the rank-1 terms one after the other (Method C1).
-            let mut rot = [[1.0, 1.0, 0.0, 0.0]; R];
-            let mut d = col[jj];
-            for q in 0..R {
-                let x = wj[q];
-                if x == 0.0 {
-                    continue;
+                ops[jj - c0] = op;
+                // SAFETY: `block` and `panel` are borrowed mutably here, and this is
+                // the only access to them until it returns.
+                unsafe {
+                    apply_rows::<R, FWD>(
+                        Shared(block.as_mut_ptr()),
+                        Shared(panel.as_mut_ptr()),
+                        ld,
+                        jj,
+                        &ops[jj - c0..=jj - c0],
+                        jj + 1,
+                        c1,
+                    );
                 }
-                let d2 = d * d + sigma[q] * x * x;
-                // `d2 <= tol` alone would let NaN through, hence the finiteness test.
-                if !d2.is_finite() || d2 <= min_pivot_ratio * d * d {
-                    result = Err(jg);
-                    break;
-                }
-                let r = d2.sqrt();
-                let (c, sn) = (r / d, x / d);
-                rot[q] = [1.0 / c, c, sn, sigma[q] * sn];
-                d = r;
             }
-            if result.is_err() {
-                break;
+            if result.is_ok()
+                && below_block::<R, FWD>(block, panel, ld, c0, &ops[..c1 - c0], c1, threads)
+            {
+                out.split_blocks += 1;
             }
-            col[jj] = d;
-            for q in 0..R {
-                panel[q * ld + jj] = 0.0;
-            }
-            out.columns += 1;
-            out.entries += ld - jj;
-            rotate_rows::<R, FWD>(
-                &mut col[jj + 1..],
-                &mut panel[..slots * ld],
-                ld,
-                jj + 1,
-                &rot,
-                d,
-            );
+            c0 = c1;
         }
         // Scatter the pattern rows back (also on failure: the caller then clears `w`).
         for q in 0..R {
@@ -315,36 +342,221 @@ fn sweep<const R: usize, const FWD: bool>(
     Ok(out)
 }
 
-/// Rotates the rows `lo..ld` of one column (`col`, starting at row `lo`) against the
-/// panel (`R` terms of `ld` rows each), all terms in order per row:
-/// `l ← (l + σ s w) / c`, `w ← c w − s l`. With `FWD`, the panel's row `R` is the
-/// right-hand side of a forward substitution: its entry at row `lo − 1` is divided by the
-/// new diagonal `d` and eliminated from the rows below with the new column.
+/// The new diagonal of local column `jj` (written into `block`) and what the column
+/// does to the rows below it; the column's own entries of the panel are consumed
+/// (zeroed, or for the right-hand side divided by the new diagonal). `Err` when a
+/// downdate's pivot fails.
+#[inline(always)]
+fn column_op<const R: usize, const FWD: bool>(
+    block: &mut [f64],
+    panel: &mut [f64],
+    ld: usize,
+    jj: usize,
+    sigma: &[f64; R],
+    min_pivot_ratio: f64,
+) -> Result<ColOp<R>, ()> {
+    let diag = &mut block[jj * ld + jj];
+    let wj: [f64; R] = std::array::from_fn(|q| panel[q * ld + jj]);
+    if wj.iter().all(|&x| x == 0.0) {
+        if FWD {
+            // Column unchanged; the forward substitution still passes through it.
+            let yj = panel[R * ld + jj] / *diag;
+            panel[R * ld + jj] = yj;
+            if yj != 0.0 {
+                return Ok(ColOp::Pass { yj });
+            }
+        }
+        return Ok(ColOp::Skip);
+    }
+    // The diagonal sees the rank-1 terms one after the other (Method C1).
+    let mut rot = [[1.0, 1.0, 0.0, 0.0]; R];
+    let mut d = *diag;
+    for q in 0..R {
+        let x = wj[q];
+        if x == 0.0 {
+            continue;
+        }
+        let d2 = d * d + sigma[q] * x * x;
+        // `d2 <= tol` alone would let NaN through, hence the finiteness test.
+        if !d2.is_finite() || d2 <= min_pivot_ratio * d * d {
+            return Err(());
+        }
+        let r = d2.sqrt();
+        let (c, sn) = (r / d, x / d);
+        rot[q] = [1.0 / c, c, sn, sigma[q] * sn];
+        d = r;
+    }
+    *diag = d;
+    for q in 0..R {
+        panel[q * ld + jj] = 0.0;
+    }
+    let yj = if FWD {
+        let yj = panel[R * ld + jj] / d;
+        panel[R * ld + jj] = yj;
+        yj
+    } else {
+        0.0
+    };
+    Ok(ColOp::Rotate { rot, yj })
+}
+
+/// Applies the columns `c0..c0 + ops.len()` of a supernode (`ops` in column order) to its
+/// local rows `c1..ld`, split between `threads` when the part is large enough (then
+/// returns `true`).
+fn below_block<const R: usize, const FWD: bool>(
+    block: &mut [f64],
+    panel: &mut [f64],
+    ld: usize,
+    c0: usize,
+    ops: &[ColOp<R>],
+    c1: usize,
+    threads: usize,
+) -> bool {
+    let rows = ld - c1;
+    let (bp, pp) = (Shared(block.as_mut_ptr()), Shared(panel.as_mut_ptr()));
+    if threads <= 1 || rows * ops.len() < PAR_MIN_ENTRIES {
+        // SAFETY: `block` and `panel` are borrowed mutably for this call alone.
+        unsafe { apply_rows::<R, FWD>(bp, pp, ld, c0, ops, c1, ld) };
+        return false;
+    }
+    // Boundaries on multiples of 8 rows, so each thread's part starts on a cache line of
+    // every column.
+    let bound = |k: usize| {
+        if k == threads {
+            ld
+        } else {
+            c1 + (rows * k / threads) / 8 * 8
+        }
+    };
+    rayon::scope(|sc| {
+        for k in 1..threads {
+            let (lo, hi) = (bound(k), bound(k + 1));
+            sc.spawn(move |_| {
+                // SAFETY: the row ranges `bound(k)..bound(k + 1)` are disjoint, and
+                // `block` and `panel` stay borrowed mutably until the scope ends.
+                unsafe { apply_rows::<R, FWD>(bp, pp, ld, c0, ops, lo, hi) };
+            });
+        }
+        // SAFETY: as above, the first range.
+        unsafe { apply_rows::<R, FWD>(bp, pp, ld, c0, ops, bound(0), bound(1)) };
+    });
+    true
+}
+
+/// Applies the columns `c0, c0 + 1, …` (`ops`, in order) to the local rows `lo..hi` of
+/// the supernode's value block and of the panel.
+///
+/// # Safety
+/// `block` points to the supernode's `ld`-row column-major block (at least
+/// `(c0 + ops.len()) · ld` values), `panel` to `R + FWD` slots of `ld` values, with
+/// `hi ≤ ld`; no other thread accesses rows `lo..hi` of either during the call.
+#[inline(always)]
+unsafe fn apply_rows<const R: usize, const FWD: bool>(
+    block: Shared,
+    panel: Shared,
+    ld: usize,
+    c0: usize,
+    ops: &[ColOp<R>],
+    lo: usize,
+    hi: usize,
+) {
+    if lo >= hi {
+        return;
+    }
+    let len = hi - lo;
+    // SAFETY: rows lo..hi of the R + FWD slots, disjoint slices of the panel.
+    let mut ws: [&mut [f64]; R] = std::array::from_fn(|q| unsafe {
+        std::slice::from_raw_parts_mut(panel.0.add(q * ld + lo), len)
+    });
+    let py: &mut [f64] = if FWD {
+        // SAFETY: the right-hand side's slot, disjoint from the terms'.
+        unsafe { std::slice::from_raw_parts_mut(panel.0.add(R * ld + lo), len) }
+    } else {
+        &mut []
+    };
+    for (k, op) in ops.iter().enumerate() {
+        // SAFETY: rows lo..hi of column c0 + k.
+        let col = unsafe { std::slice::from_raw_parts_mut(block.0.add((c0 + k) * ld + lo), len) };
+        match *op {
+            ColOp::Skip => {}
+            ColOp::Pass { yj } => {
+                if FWD {
+                    for (yt, &l) in py.iter_mut().zip(col.iter()) {
+                        *yt -= l * yj;
+                    }
+                }
+            }
+            ColOp::Rotate { ref rot, yj } => rotate_rows::<R, FWD>(col, &mut ws, &mut *py, rot, yj),
+        }
+    }
+}
+
+/// Rotates rows of one column (`col`) against the same rows of the `R` terms (`ws`), all
+/// terms in order per row: `l ← (l + σ s w) / c`, `w ← c w − s l`. With `FWD`, `yj` (the
+/// forward substitution's value at the column's diagonal) is then eliminated from the
+/// right-hand side's rows `py` with the new column.
+///
+/// The loop is compiled three times, for AVX-512, AVX2 and the baseline, and the widest
+/// the CPU has is picked at run time. Only the vector width differs (no fused
+/// multiply–adds, no reordering), so all three give bitwise the same result.
 #[inline(always)]
 fn rotate_rows<const R: usize, const FWD: bool>(
     col: &mut [f64],
-    panel: &mut [f64],
-    ld: usize,
-    lo: usize,
+    ws: &mut [&mut [f64]; R],
+    py: &mut [f64],
     rot: &[[f64; 4]; R],
-    d: f64,
+    yj: f64,
 ) {
-    let len = ld - lo;
-    let col = &mut col[..len];
-    let mut terms = panel.chunks_exact_mut(ld);
-    let ws: [&mut [f64]; R] = std::array::from_fn(|_| {
-        let t = terms.next().expect("R terms in the panel");
-        &mut t[lo..]
-    });
-    // Without FWD the right-hand side is an empty slice that is never touched.
-    let (py, yj): (&mut [f64], f64) = if FWD {
-        let py = terms.next().expect("the right-hand side in the panel");
-        let yj = py[lo - 1] / d;
-        py[lo - 1] = yj;
-        (&mut py[lo..], yj)
-    } else {
-        (&mut [], 0.0)
-    };
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F.
+            return unsafe { rotate_rows_avx512::<R, FWD>(col, ws, py, rot, yj) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { rotate_rows_avx2::<R, FWD>(col, ws, py, rot, yj) };
+        }
+    }
+    rotate_rows_body::<R, FWD>(col, ws, py, rot, yj);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn rotate_rows_avx512<const R: usize, const FWD: bool>(
+    col: &mut [f64],
+    ws: &mut [&mut [f64]; R],
+    py: &mut [f64],
+    rot: &[[f64; 4]; R],
+    yj: f64,
+) {
+    rotate_rows_body::<R, FWD>(col, ws, py, rot, yj);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn rotate_rows_avx2<const R: usize, const FWD: bool>(
+    col: &mut [f64],
+    ws: &mut [&mut [f64]; R],
+    py: &mut [f64],
+    rot: &[[f64; 4]; R],
+    yj: f64,
+) {
+    rotate_rows_body::<R, FWD>(col, ws, py, rot, yj);
+}
+
+/// The loop of [`rotate_rows`].
+#[inline(always)]
+fn rotate_rows_body<const R: usize, const FWD: bool>(
+    col: &mut [f64],
+    ws: &mut [&mut [f64]; R],
+    py: &mut [f64],
+    rot: &[[f64; 4]; R],
+    yj: f64,
+) {
+    let len = col.len();
+    let ws: [&mut [f64]; R] = ws.each_mut().map(|w| &mut w[..len]);
+    let py = if FWD { &mut py[..len] } else { py };
     for t in 0..len {
         let mut v = col[t];
         for q in 0..R {

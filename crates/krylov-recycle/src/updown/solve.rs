@@ -18,10 +18,14 @@
 //!   fast as the loops there (clearly faster for the transposed product of the backward
 //!   pass), and 32 beat 64, 128 and 256 as the threshold. Both are memory-bound; the
 //!   measurements are in the [parent module](super).
-//! * Everything is sequential and the summation order is fixed, so solves are bitwise
-//!   deterministic on a given machine (faer's dense kernels choose their SIMD width at
+//! * The summation order is fixed, so solves are bitwise deterministic on a given machine (faer's dense kernels choose their SIMD width at
 //!   run time, so another CPU may round differently); they agree with faer's supernodal
 //!   solve to round-off only.
+//! * With several threads the backward solve runs independent subtrees at once
+//!   ([`Schedule`]): first the supernodes above them, one after the other, then each
+//!   thread its own subtrees. A supernode reads only its ancestors' rows and writes only
+//!   its own, so every entry is computed exactly as with one thread. (The forward solve
+//!   adds into the ancestors' rows from both sides of a split, so it stays sequential.)
 //! * The reach of a set of rows in the elimination tree is the union of their paths to
 //!   the root; in the supernodal tree the parent of `s` is the supernode holding the first
 //!   row of its pattern (the pattern is closed along the tree, [`super::kernel::Layout`]).
@@ -37,9 +41,7 @@
 //!   Cholesky factor the reach is a union of elimination-tree paths).
 
 use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::{
-    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
-};
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::{Accum, MatMut, MatRef, Par};
 
@@ -64,13 +66,113 @@ pub(super) struct Work {
     /// Values of a sparse right-hand side built by the caller (room for 64 dofs; grown
     /// only for larger changes).
     pub rhs: Vec<f64>,
+    /// How the backward solve is split between threads (`None`: one thread).
+    schedule: Option<Schedule>,
+    /// One gather buffer per thread of the schedule.
+    gs: Vec<Vec<f64>>,
+    /// Threads of the solves (1: sequential).
+    threads: usize,
+}
+
+/// A split of the supernodal tree for the backward solve on several threads: the
+/// supernodes of `top` (every ancestor of the subtrees, in decreasing order) first, then
+/// each bin's subtrees on its own thread.
+#[derive(Debug, Clone)]
+struct Schedule {
+    top: Vec<usize>,
+    /// `bins[k]`: the supernodes of thread `k`'s subtrees, in decreasing order (parents
+    /// have larger indices than their children, so that is a valid order; the subtrees
+    /// need not be contiguous ranges, and with a given nested-dissection ordering they
+    /// are not).
+    bins: Vec<Vec<usize>>,
+    /// Subtrees dealt to the bins.
+    subtrees: usize,
+}
+
+impl Schedule {
+    /// Splits the tree for `threads` threads: the heaviest subtree (by entries of L) is
+    /// replaced by its children while it holds more than its share of what is left,
+    /// then the subtrees are dealt to the least-loaded thread, heaviest first. `None`
+    /// when the tree does not split (a chain).
+    fn new(parent: &[usize], weight: &[usize], threads: usize) -> Option<Self> {
+        let ns = parent.len();
+        if threads <= 1 || ns == 0 {
+            return None;
+        }
+        let mut subtree = weight.to_vec();
+        let mut children = vec![Vec::new(); ns];
+        let mut roots = Vec::new();
+        for s in 0..ns {
+            match parent[s] {
+                usize::MAX => roots.push(s),
+                p if p > s => {
+                    subtree[p] += subtree[s];
+                    children[p].push(s);
+                }
+                _ => return None,
+            }
+        }
+        let mut frontier = roots;
+        let mut top = Vec::new();
+        // Bounded so that a pathological tree cannot make the top part large.
+        for _ in 0..4 * ns.min(1024) {
+            let total: usize = frontier.iter().map(|&s| subtree[s]).sum();
+            let (at, &h) = frontier
+                .iter()
+                .enumerate()
+                .max_by_key(|&(_, &s)| (subtree[s], std::cmp::Reverse(s)))?;
+            if children[h].is_empty() || subtree[h] * threads * 10 <= total * 11 {
+                break;
+            }
+            frontier.swap_remove(at);
+            top.push(h);
+            frontier.extend_from_slice(&children[h]);
+        }
+        if frontier.len() < 2 {
+            return None;
+        }
+        frontier.sort_by_key(|&s| (std::cmp::Reverse(subtree[s]), s));
+        let nbins = threads.min(frontier.len());
+        let mut load = vec![0usize; nbins];
+        // bin_of[s]: the bin of s's subtree; MAX for the top part.
+        let mut bin_of = vec![usize::MAX; ns];
+        let mut in_top = vec![false; ns];
+        for &s in &top {
+            in_top[s] = true;
+        }
+        for &s in &frontier {
+            let k = (0..nbins).min_by_key(|&k| (load[k], k)).expect("≥ 1 bin");
+            load[k] += subtree[s];
+            bin_of[s] = k;
+        }
+        let mut bins = vec![Vec::new(); nbins];
+        for s in (0..ns).rev() {
+            if bin_of[s] == usize::MAX && parent[s] != usize::MAX && !in_top[s] {
+                bin_of[s] = bin_of[parent[s]];
+            }
+            if bin_of[s] != usize::MAX {
+                bins[bin_of[s]].push(s);
+            }
+        }
+        top.sort_unstable_by(|a, b| b.cmp(a));
+        Some(Self {
+            top,
+            bins,
+            subtrees: frontier.len(),
+        })
+    }
 }
 
 impl Work {
-    pub fn new(sym: &SymbolicSupernodalCholesky<usize>, layout: &Layout) -> Self {
+    /// Subtrees the backward solve runs on separate threads (0 without a schedule).
+    pub fn backward_subtrees(&self) -> usize {
+        self.schedule.as_ref().map_or(0, |s| s.subtrees)
+    }
+
+    pub fn new(sym: &SymbolicSupernodalCholesky<usize>, layout: &Layout, threads: usize) -> Self {
         let ns = sym.n_supernodes();
         let mut max_ld = 0;
-        let parent = (0..ns)
+        let parent: Vec<usize> = (0..ns)
             .map(|s| {
                 let pat = sym.supernode(s).pattern();
                 let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
@@ -78,6 +180,17 @@ impl Work {
                 pat.first().map_or(usize::MAX, |&i| layout.super_of[i])
             })
             .collect();
+        let weight: Vec<usize> = (0..ns)
+            .map(|s| {
+                let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
+                w * (w + 1) / 2 + w * sym.supernode(s).pattern().len()
+            })
+            .collect();
+        let schedule = Schedule::new(&parent, &weight, threads);
+        let gs = match &schedule {
+            Some(sc) => vec![vec![0.0; max_ld]; sc.bins.len()],
+            None => Vec::new(),
+        };
         Self {
             y: vec![0.0; sym.nrows()],
             g: vec![0.0; max_ld],
@@ -85,6 +198,9 @@ impl Work {
             reach: Vec::with_capacity(ns),
             mark: vec![false; ns],
             rhs: Vec::with_capacity(64),
+            schedule,
+            gs,
+            threads: threads.max(1),
         }
     }
 }
@@ -156,49 +272,171 @@ fn forward_supernode(
     }
 }
 
-/// The backward step of supernode `s`: its rows of `Lᵀ x = y`, given the solution on its
-/// pattern.
+/// The backward step of supernode `s`: its rows of `Lᵀ x = y` (`own`, the rows
+/// `begin..begin + w` of `y`), given the solution on its pattern (`above(i)`: row `i` of
+/// `y`, an ancestor's).
 #[inline(always)]
 fn backward_supernode(
     sym: &SymbolicSupernodalCholesky<usize>,
     values: &[f64],
     s: usize,
-    y: &mut [f64],
+    own: &mut [f64],
+    above: impl Fn(usize) -> f64,
     g: &mut [f64],
+    threads: usize,
 ) {
-    let (begin, w, pattern, blk) = supernode(sym, values, s);
+    let (_, w, pattern, blk) = supernode(sym, values, s);
     let p = pattern.len();
     let ld = w + p;
-    if w >= DENSE_COLS {
-        let l = MatRef::from_column_major_slice(blk, ld, w);
-        let (top, bot) = l.split_at_row(w);
-        let tmp = &mut g[..p];
-        for (t, &i) in tmp.iter_mut().zip(pattern) {
-            *t = y[i];
-        }
-        let xt = &mut y[begin..begin + w];
-        matmul(
-            MatMut::from_column_major_slice_mut(xt, w, 1),
-            Accum::Add,
-            bot.transpose(),
-            MatRef::from_column_major_slice(tmp, p, 1),
-            -1.0,
-            Par::Seq,
-        );
-        let xt = MatMut::from_column_major_slice_mut(xt, w, 1);
-        solve_upper_triangular_in_place(top.transpose(), xt, Par::Seq);
-        return;
-    }
     let g = &mut g[..ld];
-    g[..w].copy_from_slice(&y[begin..begin + w]);
+    g[..w].copy_from_slice(own);
     for (gi, &i) in g[w..].iter_mut().zip(pattern) {
-        *gi = y[i];
+        *gi = above(i);
     }
-    for (k, col) in blk.chunks_exact(ld).enumerate().rev() {
-        g[k] = (g[k] - dot(&col[k + 1..], &g[k + 1..])) / col[k];
+    if w < DENSE_COLS {
+        for (k, col) in blk.chunks_exact(ld).enumerate().rev() {
+            g[k] = (g[k] - dot(&col[k + 1..], &g[k + 1..])) / col[k];
+        }
+    } else {
+        backward_wide(blk, ld, w, g, threads);
     }
-    y[begin..begin + w].copy_from_slice(&g[..w]);
+    own.copy_from_slice(&g[..w]);
 }
+
+/// Columns of a wide supernode whose dot products with the rows below them are formed
+/// together in [`backward_wide`].
+const WIDE_BLOCK: usize = 64;
+
+/// Dot products (columns × rows) from which [`backward_wide`] splits a block's between
+/// threads.
+const PAR_MIN_DOT: usize = 1 << 15;
+
+/// `g[..w] ← L_top⁻ᵀ (g[..w] − L_botᵀ g[w..])` for a supernode of `w ≥ DENSE_COLS`
+/// columns (`blk`, `ld` rows, column-major), by blocks of [`WIDE_BLOCK`] columns from the
+/// last: first each column's dot product with the rows below the block (long, one
+/// stream per column, split between `threads` when large), then the block's own
+/// triangle. The blocks do not depend on the thread count, so neither does the result.
+fn backward_wide(blk: &[f64], ld: usize, w: usize, g: &mut [f64], threads: usize) {
+    let mut partial = [0.0; WIDE_BLOCK];
+    let mut c1 = w;
+    while c1 > 0 {
+        let c0 = c1.saturating_sub(WIDE_BLOCK);
+        let below = &g[c1..ld];
+        let part = &mut partial[..c1 - c0];
+        let dots = |part: &mut [f64], first: usize| {
+            for (k, d) in part.iter_mut().enumerate() {
+                let col = &blk[(first + k) * ld..(first + k + 1) * ld];
+                *d = dot_long(&col[c1..], below);
+            }
+        };
+        if threads > 1 && part.len() * below.len() >= PAR_MIN_DOT {
+            let chunk = part.len().div_ceil(threads);
+            rayon::scope(|sc| {
+                let mut chunks = part.chunks_mut(chunk).enumerate();
+                let (_, head) = chunks.next().expect("a nonempty block");
+                for (q, c) in chunks {
+                    sc.spawn(move |_| dots(c, c0 + q * chunk));
+                }
+                dots(head, c0);
+            });
+        } else {
+            dots(part, c0);
+        }
+        for k in (c0..c1).rev() {
+            let col = &blk[k * ld..(k + 1) * ld];
+            g[k] = (g[k] - partial[k - c0] - dot(&col[k + 1..c1], &g[k + 1..c1])) / col[k];
+        }
+        c1 = c0;
+    }
+}
+
+/// `a · b` with sixteen fixed partial sums, for long streams: compiled for AVX-512, AVX2
+/// and the baseline and picked at run time; the sums are the same in all three.
+#[inline(always)]
+fn dot_long(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F.
+            return unsafe { dot_long_avx512(a, b) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { dot_long_avx2(a, b) };
+        }
+    }
+    dot_long_body(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn dot_long_avx512(a: &[f64], b: &[f64]) -> f64 {
+    dot_long_body(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dot_long_avx2(a: &[f64], b: &[f64]) -> f64 {
+    dot_long_body(a, b)
+}
+
+#[inline(always)]
+fn dot_long_body(a: &[f64], b: &[f64]) -> f64 {
+    const L: usize = 16;
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, cb) = (a.chunks_exact(L), b.chunks_exact(L));
+    let mut tail = 0.0;
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        tail += x * y;
+    }
+    let mut acc = [0.0; L];
+    for (x, y) in ca.zip(cb) {
+        for l in 0..L {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut width = L;
+    while width > 1 {
+        width /= 2;
+        for l in 0..width {
+            acc[l] += acc[l + width];
+        }
+    }
+    acc[0] + tail
+}
+
+/// [`backward_supernode`] on the whole of `y`.
+#[inline(always)]
+fn backward_in(
+    sym: &SymbolicSupernodalCholesky<usize>,
+    values: &[f64],
+    s: usize,
+    y: &mut [f64],
+    g: &mut [f64],
+    threads: usize,
+) {
+    let (begin, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+    // The pattern rows are all at or after `end`.
+    let (head, tail) = y.split_at_mut(end);
+    backward_supernode(
+        sym,
+        values,
+        s,
+        &mut head[begin..],
+        |i| tail[i - end],
+        g,
+        threads,
+    );
+}
+
+/// `y` shared by the threads of a parallel backward solve.
+#[derive(Clone, Copy)]
+struct SharedY(*mut f64);
+// SAFETY: each thread writes the rows of its own subtrees' supernodes only and reads rows
+// of ancestors, written before the threads start (see `backward`).
+unsafe impl Send for SharedY {}
+unsafe impl Sync for SharedY {}
 
 /// `a · b` over the common length with four fixed partial sums (vectorisable, and the
 /// same result on every machine).
@@ -227,11 +465,61 @@ pub(super) fn forward(sym: &SymbolicSupernodalCholesky<usize>, values: &[f64], w
     }
 }
 
-/// `y ← L⁻ᵀ y`, all supernodes.
-pub(super) fn backward(sym: &SymbolicSupernodalCholesky<usize>, values: &[f64], work: &mut Work) {
-    for s in (0..sym.n_supernodes()).rev() {
-        backward_supernode(sym, values, s, &mut work.y, &mut work.g);
-    }
+/// `y ← L⁻ᵀ y`, all supernodes. With a `pool` (of `work`'s thread count) the wide
+/// supernodes above the split of the work's [`Schedule`] share their dot products
+/// between the threads, and the subtrees below it run on one thread each.
+pub(super) fn backward(
+    sym: &SymbolicSupernodalCholesky<usize>,
+    values: &[f64],
+    work: &mut Work,
+    pool: Option<&rayon::ThreadPool>,
+) {
+    let Some(pool) = pool else {
+        for s in (0..sym.n_supernodes()).rev() {
+            backward_in(sym, values, s, &mut work.y, &mut work.g, 1);
+        }
+        return;
+    };
+    let Work {
+        y,
+        g,
+        schedule,
+        gs,
+        threads,
+        ..
+    } = work;
+    let threads = *threads;
+    pool.install(|| {
+        let Some(schedule) = schedule else {
+            for s in (0..sym.n_supernodes()).rev() {
+                backward_in(sym, values, s, y, g, threads);
+            }
+            return;
+        };
+        for &s in &schedule.top {
+            backward_in(sym, values, s, y, g, threads);
+        }
+        let y = SharedY(y.as_mut_ptr());
+        rayon::scope(|sc| {
+            for (bin, g) in schedule.bins.iter().zip(gs.iter_mut()) {
+                sc.spawn(move |_| {
+                    let y = y;
+                    for &s in bin {
+                        let (begin, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+                        // SAFETY: rows begin..end belong to supernode s of this thread's
+                        // subtree: no other thread reads or writes them while it runs
+                        // (other subtrees' patterns hold only their own ancestors), and
+                        // `above` reads rows of s's ancestors, final before this thread
+                        // reaches s (they are in `top`, or earlier in this subtree).
+                        let own =
+                            unsafe { std::slice::from_raw_parts_mut(y.0.add(begin), end - begin) };
+                        let above = |i: usize| unsafe { *y.0.add(i) };
+                        backward_supernode(sym, values, s, own, above, g, 1);
+                    }
+                });
+            }
+        });
+    });
 }
 
 /// `y ← L⁻¹ y` for a `y` that is zero outside the permuted `rows`: only the supernodes of
@@ -292,6 +580,50 @@ mod tests {
             SymbolicCholeskyRaw::Supernodal(s) => s,
             SymbolicCholeskyRaw::Simplicial(_) => unreachable!(),
         }
+    }
+
+    /// The blocked backward step of a wide supernode: the same bits with 1 and 3 threads
+    /// (blocks large enough to be split), and the dense back substitution
+    /// `x = L_topᵀ⁻¹ (y − L_botᵀ z)` written out here to round-off.
+    #[test]
+    fn wide_backward_splits_between_threads_with_the_same_bits() {
+        let (w, p) = (200, 700);
+        let ld = w + p;
+        let mut state = 0x2545_f491_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        // Column-major block, diagonally dominant lower triangle on top.
+        let mut blk: Vec<f64> = (0..ld * w).map(|_| rnd()).collect();
+        for k in 0..w {
+            blk[k * ld + k] = 4.0 + w as f64 * 0.01;
+        }
+        let g0: Vec<f64> = (0..ld).map(|_| rnd()).collect();
+        assert!(WIDE_BLOCK * p >= PAR_MIN_DOT, "the test must split");
+        let mut one = g0.clone();
+        backward_wide(&blk, ld, w, &mut one, 1);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let mut three = g0.clone();
+        pool.install(|| backward_wide(&blk, ld, w, &mut three, 3));
+        assert_eq!(one, three);
+        let mut x = g0.clone();
+        for k in (0..w).rev() {
+            let mut acc = x[k];
+            for i in k + 1..ld {
+                acc -= blk[k * ld + i] * x[i];
+            }
+            x[k] = acc / blk[k * ld + k];
+        }
+        let err = (0..w).map(|k| (x[k] - one[k]).abs()).fold(0.0, f64::max);
+        let scale = x[..w].iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(err <= 1e-12 * scale, "error {err:e} vs scale {scale:e}");
+        assert_eq!(&one[w..], &g0[w..], "rows below are inputs only");
     }
 
     /// The 40 × 40 lattice has supernodes on both sides of [`DENSE_COLS`], so the own
