@@ -210,10 +210,13 @@ impl Problem {
                 if !self.loaded_particle[p] {
                     continue;
                 }
-                for &(g, v) in &self.loaded {
-                    if g / dpp == p {
-                        force += fe[end * dpp + g % dpp] * v;
-                    }
+                // `loaded` is sorted by dof: the particle's entries are one run.
+                let first = self.loaded.partition_point(|&(g, _)| g < p * dpp);
+                for &(g, v) in self.loaded[first..]
+                    .iter()
+                    .take_while(|&&(g, _)| g / dpp == p)
+                {
+                    force += fe[end * dpp + g % dpp] * v;
                 }
             }
         }

@@ -73,34 +73,41 @@ fn every_solver_breaks_the_same_bonds_as_direct() {
 #[test]
 fn runs_are_deterministic_for_any_thread_count() {
     let config = small_p0(12, 30);
-    let a = tmp("det1.h5");
-    let b = tmp("det2.h5");
-    let mut options = RunOptions::new("srks-explicit".parse().unwrap(), a.clone());
-    options.threads = 1;
-    run(&config, &options).unwrap();
-    options.out = b.clone();
-    options.threads = 2;
-    run(&config, &options).unwrap();
-    let (ma, mesh_a, sa, fa) = read_results(&a).unwrap();
-    let (mb, mesh_b, sb, fb) = read_results(&b).unwrap();
-    assert_eq!(ma.seed, mb.seed);
-    assert_eq!(mesh_a, mesh_b);
-    assert_eq!(sa.len(), sb.len());
-    for (x, y) in sa.iter().zip(&sb) {
-        // Everything but the wall-clock time must be identical bit for bit.
-        assert_eq!(x.broken_bond, y.broken_bond);
-        assert_eq!(x.load_factor.to_bits(), y.load_factor.to_bits());
-        assert_eq!(x.force.to_bits(), y.force.to_bits());
-        assert_eq!(x.iterations, y.iterations);
-        assert_eq!(x.rel_residual.to_bits(), y.rel_residual.to_bits());
+    for solver in ["srks-explicit", "direct-update"] {
+        let a = tmp(&format!("det1-{solver}.h5"));
+        let b = tmp(&format!("det2-{solver}.h5"));
+        let mut options = RunOptions::new(solver.parse().unwrap(), a.clone());
+        options.threads = 1;
+        run(&config, &options).unwrap();
+        options.out = b.clone();
+        options.threads = 2;
+        run(&config, &options).unwrap();
+        let (ma, mesh_a, sa, fa) = read_results(&a).unwrap();
+        let (mb, mesh_b, sb, fb) = read_results(&b).unwrap();
+        assert_eq!(ma.seed, mb.seed);
+        assert_eq!(mesh_a, mesh_b);
+        assert_eq!(sa.len(), sb.len(), "{solver}");
+        for (x, y) in sa.iter().zip(&sb) {
+            // Everything but the wall-clock time must be identical bit for bit.
+            assert_eq!(x.broken_bond, y.broken_bond, "{solver}");
+            assert_eq!(x.load_factor.to_bits(), y.load_factor.to_bits(), "{solver}");
+            assert_eq!(x.force.to_bits(), y.force.to_bits(), "{solver}");
+            assert_eq!(x.iterations, y.iterations, "{solver}");
+            assert_eq!(
+                x.rel_residual.to_bits(),
+                y.rel_residual.to_bits(),
+                "{solver}"
+            );
+        }
+        assert_eq!(fa.broken, fb.broken, "{solver}");
+        assert!(
+            fa.displacement
+                .iter()
+                .zip(&fb.displacement)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{solver}"
+        );
     }
-    assert_eq!(fa.broken, fb.broken);
-    assert!(
-        fa.displacement
-            .iter()
-            .zip(&fb.displacement)
-            .all(|(x, y)| x.to_bits() == y.to_bits())
-    );
 }
 
 #[test]

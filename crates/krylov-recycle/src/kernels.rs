@@ -37,9 +37,12 @@ pub fn positive(x: f64) -> bool {
     x > 0.0
 }
 
-/// Sequential dot product of one block, four-way unrolled (fixed order).
-#[inline]
-fn dot_seq(x: &[f64], y: &[f64]) -> f64 {
+crate::simd::multiversion!(fn dot_seq[](x: &[f64], y: &[f64]) -> f64 = dot_seq_body[]);
+
+/// Sequential dot product of one block, four-way unrolled (fixed order); called through
+/// `dot_seq`, compiled for the CPU's vector width ([`crate::simd`]).
+#[inline(always)]
+fn dot_seq_body(x: &[f64], y: &[f64]) -> f64 {
     let mut s = [0.0f64; 4];
     let xc = x.chunks_exact(4);
     let yc = y.chunks_exact(4);
@@ -55,6 +58,16 @@ fn dot_seq(x: &[f64], y: &[f64]) -> f64 {
         t += a * b;
     }
     t
+}
+
+crate::simd::multiversion!(fn accumulate[](acc: &mut [f64], c: f64, row: &[f64]) = accumulate_body[]);
+
+/// `acc += c · row` (through `accumulate`, like `dot_seq`).
+#[inline(always)]
+fn accumulate_body(acc: &mut [f64], c: f64, row: &[f64]) {
+    for (a, r) in acc.iter_mut().zip(row) {
+        *a += c * r;
+    }
 }
 
 /// `y[i] = (A x)[i]` for the rows `row0 .. row0 + y.len()`.
@@ -281,9 +294,7 @@ impl Exec {
                 acc.fill(0.0);
                 for (j, &cj) in coef.iter().enumerate() {
                     let row = &rows[j * n + base..j * n + base + zs.len()];
-                    for (a, r) in acc.iter_mut().zip(row) {
-                        *a += cj * r;
-                    }
+                    accumulate(acc, cj, row);
                 }
                 for (zi, a) in zs.iter_mut().zip(acc.iter()) {
                     *zi -= a;

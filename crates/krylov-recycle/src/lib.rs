@@ -73,6 +73,8 @@
 //! - T. A. Manteuffel, Math. Comp. 34 (1980); C.-J. Lin, J. J. Moré, SIAM J. Sci.
 //!   Comput. 21 (1999).
 
+mod simd;
+
 pub mod adaptive;
 pub mod auto;
 pub mod csr;

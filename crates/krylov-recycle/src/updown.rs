@@ -3,8 +3,8 @@
 //! simulation: `B = −Kₑ`, negative semi-definite, 6 × 6 of rank 3 in 2D).
 //!
 //! [`UpdatableCholesky`] factors `P K Pᵀ = L Lᵀ` once with faer's supernodal Cholesky
-//! (sequential; AMD or METIS nested-dissection ordering, by default whichever needs fewer
-//! flops, see [`crate::ordering`]), then absorbs each change *in the factor*: `B` is split into
+//! (AMD or METIS nested-dissection ordering, by default whichever needs fewer flops, see
+//! [`crate::ordering`]), then absorbs each change *in the factor*: `B` is split into
 //! rank-1 terms `B = Σ_q σ_q v_q v_qᵀ` (eigen-decomposition, `σ_q = ±1`, near-zero
 //! eigenvalues dropped), and `L` is rewritten along the single elimination-tree path from
 //! the first changed column to the root, all terms in one sweep. Solves then use the
@@ -60,6 +60,25 @@
 //! beyond the run-to-run noise, so none of them was kept. The sparse solve's forward pass
 //! visits a median 15 supernodes holding 9 % of L, so it costs little more than the full
 //! backward pass.
+//!
+//! # Threads
+//! With [`UpdownParams::threads`] `> 1` the factorisation uses faer's parallel dense
+//! kernels, the update sweep splits the rows below each block of 64 columns of a
+//! supernode between the threads (the rotations of a row do not depend on other rows),
+//! and the backward solve runs independent subtrees of the supernodal tree on separate
+//! threads after the supernodes above them, whose long dot products it splits by
+//! columns. The forward solve of a full right-hand side stays sequential (both sides of a
+//! split add into the same ancestor rows). No sum changes order with the thread count,
+//! so the results are bitwise the same for any count (tested). The rotation loop and the
+//! long dot products are compiled for AVX-512, AVX2 and the baseline and picked at run
+//! time; only the vector width differs, so that too leaves the bits unchanged.
+//!
+//! Measured on a 24³ lattice of the PB kind (`crack run --problem pb --cells 24,24,24
+//! --solver direct-update --max-steps 30`, 138 k dofs), median time per later system:
+//! 0.236 s before this work, 0.168 s with the AVX-512 rotation loop, 0.149 s with the
+//! blocked backward step as well, 0.094 s with 2 threads. The first system (analysis,
+//! factorisation and solve) took 11.7 s on one thread and 8.1 s on two (28³: 30 s and
+//! 18.3 s).
 //!
 //! # Commentary
 //! * The sweep works directly on faer's supernodal storage (dense column-major blocks),

@@ -491,61 +491,19 @@ unsafe fn apply_rows<const R: usize, const FWD: bool>(
     }
 }
 
+crate::simd::multiversion!(fn rotate_rows[const R: usize, const FWD: bool](
+    col: &mut [f64],
+    ws: &mut [&mut [f64]; R],
+    py: &mut [f64],
+    rot: &[[f64; 4]; R],
+    yj: f64,
+) = rotate_rows_body[R, FWD]);
+
 /// Rotates rows of one column (`col`) against the same rows of the `R` terms (`ws`), all
 /// terms in order per row: `l ← (l + σ s w) / c`, `w ← c w − s l`. With `FWD`, `yj` (the
 /// forward substitution's value at the column's diagonal) is then eliminated from the
-/// right-hand side's rows `py` with the new column.
-///
-/// The loop is compiled three times, for AVX-512, AVX2 and the baseline, and the widest
-/// the CPU has is picked at run time. Only the vector width differs (no fused
-/// multiply–adds, no reordering), so all three give bitwise the same result.
-#[inline(always)]
-fn rotate_rows<const R: usize, const FWD: bool>(
-    col: &mut [f64],
-    ws: &mut [&mut [f64]; R],
-    py: &mut [f64],
-    rot: &[[f64; 4]; R],
-    yj: f64,
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F.
-            return unsafe { rotate_rows_avx512::<R, FWD>(col, ws, py, rot, yj) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2.
-            return unsafe { rotate_rows_avx2::<R, FWD>(col, ws, py, rot, yj) };
-        }
-    }
-    rotate_rows_body::<R, FWD>(col, ws, py, rot, yj);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn rotate_rows_avx512<const R: usize, const FWD: bool>(
-    col: &mut [f64],
-    ws: &mut [&mut [f64]; R],
-    py: &mut [f64],
-    rot: &[[f64; 4]; R],
-    yj: f64,
-) {
-    rotate_rows_body::<R, FWD>(col, ws, py, rot, yj);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn rotate_rows_avx2<const R: usize, const FWD: bool>(
-    col: &mut [f64],
-    ws: &mut [&mut [f64]; R],
-    py: &mut [f64],
-    rot: &[[f64; 4]; R],
-    yj: f64,
-) {
-    rotate_rows_body::<R, FWD>(col, ws, py, rot, yj);
-}
-
-/// The loop of [`rotate_rows`].
+/// right-hand side's rows `py` with the new column. Called through `rotate_rows`,
+/// compiled for the CPU's vector width ([`crate::simd`]).
 #[inline(always)]
 fn rotate_rows_body<const R: usize, const FWD: bool>(
     col: &mut [f64],

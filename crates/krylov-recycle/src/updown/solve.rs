@@ -350,36 +350,10 @@ fn backward_wide(blk: &[f64], ld: usize, w: usize, g: &mut [f64], threads: usize
     }
 }
 
-/// `a · b` with sixteen fixed partial sums, for long streams: compiled for AVX-512, AVX2
-/// and the baseline and picked at run time; the sums are the same in all three.
-#[inline(always)]
-fn dot_long(a: &[f64], b: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F.
-            return unsafe { dot_long_avx512(a, b) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2.
-            return unsafe { dot_long_avx2(a, b) };
-        }
-    }
-    dot_long_body(a, b)
-}
+crate::simd::multiversion!(fn dot_long[](a: &[f64], b: &[f64]) -> f64 = dot_long_body[]);
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn dot_long_avx512(a: &[f64], b: &[f64]) -> f64 {
-    dot_long_body(a, b)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn dot_long_avx2(a: &[f64], b: &[f64]) -> f64 {
-    dot_long_body(a, b)
-}
-
+/// `a · b` with sixteen fixed partial sums, for long streams (through `dot_long`,
+/// compiled for the CPU's vector width, [`crate::simd`]).
 #[inline(always)]
 fn dot_long_body(a: &[f64], b: &[f64]) -> f64 {
     const L: usize = 16;
