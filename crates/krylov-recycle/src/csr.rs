@@ -272,7 +272,18 @@ impl CsrMatrix {
 
     /// Index of the first non-finite value, if any.
     pub fn first_non_finite(&self) -> Option<usize> {
-        self.values.iter().position(|v| !v.is_finite())
+        // Called on every system of a sequence: test blocks with a branch-free loop that
+        // vectorises (an all-ones exponent is NaN or ±∞), and search only a bad block.
+        const EXP: u64 = 0x7ff0_0000_0000_0000;
+        const BLOCK: usize = 4096;
+        self.values
+            .chunks(BLOCK)
+            .enumerate()
+            .find(|(_, c)| {
+                c.iter()
+                    .fold(false, |bad, v| bad | (v.to_bits() & EXP == EXP))
+            })
+            .and_then(|(b, c)| c.iter().position(|v| !v.is_finite()).map(|i| b * BLOCK + i))
     }
 
     /// Adds the symmetric block in place: `K[d_a, d_b] += B[a, b]`.
@@ -374,5 +385,35 @@ impl<I: sprs::SpIndex, Iptr: sprs::SpIndex> From<&sprs::CsMatI<f64, I, Iptr>> fo
 impl<I: sprs::SpIndex, Iptr: sprs::SpIndex> From<sprs::CsMatI<f64, I, Iptr>> for CsrMatrix {
     fn from(m: sprs::CsMatI<f64, I, Iptr>) -> Self {
         CsrMatrix::from(&m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blocked search finds the first NaN or ±∞ wherever it sits (inside a block, at
+    /// a block's first or last entry, in the short last block), and nothing in a finite
+    /// matrix, including one holding the largest finite values and subnormals.
+    #[test]
+    fn first_non_finite_finds_the_first_bad_entry_anywhere() {
+        let n = 3 * 4096 + 17;
+        let triplets: Vec<_> = (0..n).map(|i| (i, i, 1.0 + i as f64)).collect();
+        let mut a = CsrMatrix::from_triplets(n, n, &triplets);
+        a.values[5] = f64::MAX;
+        a.values[6] = -f64::MIN_POSITIVE / 4.0;
+        assert_eq!(a.first_non_finite(), None);
+        for (pos, bad) in [
+            (0, f64::NAN),
+            (4095, f64::INFINITY),
+            (4096, f64::NEG_INFINITY),
+            (2 * 4096 + 100, f64::NAN),
+            (n - 1, f64::INFINITY),
+        ] {
+            let mut b = a.clone();
+            b.values[pos] = bad;
+            b.values[n - 1 - (n - 1 - pos) / 2] = f64::NAN; // a later one
+            assert_eq!(b.first_non_finite(), Some(pos), "{bad} at {pos}");
+        }
     }
 }
