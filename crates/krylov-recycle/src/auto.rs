@@ -139,21 +139,9 @@ pub struct Decision {
     pub analysis: Option<Analysis>,
 }
 
-/// [`choose`], also returning the ordering the symbolic analysis settled on.
+/// [`choose`], also returning the ordering the symbolic analysis settled on and (for
+/// direct-update) the analysis itself.
 pub fn decide(k: &CsrMatrix, params: &Params) -> Decision {
-    let (strategy, ordering, reason, analysis) = decide_inner(k, params);
-    Decision {
-        strategy,
-        ordering,
-        reason,
-        analysis: analysis.filter(|_| strategy == Strategy::DirectUpdate),
-    }
-}
-
-fn decide_inner(
-    k: &CsrMatrix,
-    params: &Params,
-) -> (Strategy, FillOrdering, String, Option<Analysis>) {
     let ap = &params.auto;
     let krylov = match ap.krylov {
         Strategy::Auto => Strategy::SrksAdaptive,
@@ -163,19 +151,19 @@ fn decide_inner(
     let (est, analysis) = match estimate_with_analysis(k, params.ordering) {
         Ok(e) => e,
         Err(e) => {
-            return (
-                krylov,
-                params.ordering,
-                format!("{}: symbolic Cholesky analysis failed ({e})", krylov.name()),
-                None,
-            );
+            return Decision {
+                strategy: krylov,
+                ordering: params.ordering,
+                reason: format!("{}: symbolic Cholesky analysis failed ({e})", krylov.name()),
+                analysis: None,
+            };
         }
     };
     if est.bytes > budget {
-        return (
-            krylov,
-            est.ordering,
-            format!(
+        return Decision {
+            strategy: krylov,
+            ordering: est.ordering,
+            reason: format!(
                 "{}: nnz(L) = {} ({} ordering) needs {}, over the memory budget of {}",
                 krylov.name(),
                 est.nnz_l,
@@ -183,8 +171,8 @@ fn decide_inner(
                 human(est.bytes),
                 human(budget)
             ),
-            None,
-        );
+            analysis: None,
+        };
     }
     let n = k.nrows as f64;
     let systems = ap.expected_systems.max(1) as f64;
@@ -203,10 +191,10 @@ fn decide_inner(
     } else {
         (Strategy::DirectUpdate, "direct is cheaper")
     };
-    (
+    Decision {
         strategy,
-        est.ordering,
-        format!(
+        ordering: est.ordering,
+        reason: format!(
             "{}: nnz(L) = {} ({} ordering) needs {}, within the memory budget of {}; \
              per system {verdict}: direct {:.3} s vs Krylov {:.3} s \
              ({:.0} iterations assumed, {} systems)",
@@ -220,8 +208,8 @@ fn decide_inner(
             it,
             ap.expected_systems
         ),
-        Some(analysis),
-    )
+        analysis: (strategy == Strategy::DirectUpdate).then_some(analysis),
+    }
 }
 
 /// Estimated `nnz(L_IC) / nnz(K)` of IC(ξ) on a lattice stiffness (see the module docs).

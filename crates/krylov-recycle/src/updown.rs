@@ -487,10 +487,7 @@ impl UpdatableCholesky {
         self.valid = true;
         let sym = self.supernodal();
         let nnz_l = (0..sym.n_supernodes())
-            .map(|s| {
-                let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
-                w * (w + 1) / 2 + w * sym.supernode(s).pattern().len()
-            })
+            .map(|s| solve::entries(sym, s))
             .sum();
         self.stats = UpdownStats {
             n,

@@ -198,9 +198,11 @@ pub(super) fn rank_update(
 
 /// A pointer shared by the threads of one fork–join; each touches its own rows only.
 #[derive(Clone, Copy)]
-struct Shared(*mut f64);
-// SAFETY: used only to give threads disjoint row ranges of the same buffers (see
-// `apply_rows`), and only while the owner is borrowed mutably by the fork–join.
+pub(super) struct Shared(pub *mut f64);
+// SAFETY: used only to give threads disjoint rows of the same buffer while its owner is
+// borrowed mutably by the fork–join: row ranges of a supernode in `apply_rows`, the rows
+// of a thread's own subtrees in `solve::backward` (which reads ancestors' rows, written
+// before the threads start).
 unsafe impl Send for Shared {}
 unsafe impl Sync for Shared {}
 

@@ -45,7 +45,7 @@ use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::{Accum, MatMut, MatRef, Par};
 
-use super::kernel::Layout;
+use super::kernel::{Layout, Shared};
 
 /// Supernodes with at least this many columns go through faer's dense kernels.
 pub(super) const DENSE_COLS: usize = 32;
@@ -180,12 +180,7 @@ impl Work {
                 pat.first().map_or(usize::MAX, |&i| layout.super_of[i])
             })
             .collect();
-        let weight: Vec<usize> = (0..ns)
-            .map(|s| {
-                let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
-                w * (w + 1) / 2 + w * sym.supernode(s).pattern().len()
-            })
-            .collect();
+        let weight: Vec<usize> = (0..ns).map(|s| entries(sym, s)).collect();
         let schedule = Schedule::new(&parent, &weight, threads);
         let gs = match &schedule {
             Some(sc) => vec![vec![0.0; max_ld]; sc.bins.len()],
@@ -203,6 +198,13 @@ impl Work {
             threads: threads.max(1),
         }
     }
+}
+
+/// Entries of L in supernode `s`: the lower triangle of its diagonal block and its
+/// pattern rows.
+pub(super) fn entries(sym: &SymbolicSupernodalCholesky<usize>, s: usize) -> usize {
+    let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
+    w * (w + 1) / 2 + w * sym.supernode(s).pattern().len()
 }
 
 /// Column range, pattern and value block of supernode `s`.
@@ -404,14 +406,6 @@ fn backward_in(
     );
 }
 
-/// `y` shared by the threads of a parallel backward solve.
-#[derive(Clone, Copy)]
-struct SharedY(*mut f64);
-// SAFETY: each thread writes the rows of its own subtrees' supernodes only and reads rows
-// of ancestors, written before the threads start (see `backward`).
-unsafe impl Send for SharedY {}
-unsafe impl Sync for SharedY {}
-
 /// `a · b` over the common length with four fixed partial sums (vectorisable, and the
 /// same result on every machine).
 #[inline(always)]
@@ -473,7 +467,7 @@ pub(super) fn backward(
         for &s in &schedule.top {
             backward_in(sym, values, s, y, g, threads);
         }
-        let y = SharedY(y.as_mut_ptr());
+        let y = Shared(y.as_mut_ptr());
         rayon::scope(|sc| {
             for (bin, g) in schedule.bins.iter().zip(gs.iter_mut()) {
                 sc.spawn(move |_| {
@@ -531,14 +525,13 @@ pub(super) fn forward_sparse(
     if !sorted {
         reach.sort_unstable();
     }
-    let mut entries = 0;
+    let mut read = 0;
     for &s in reach.iter() {
         mark[s] = false;
         forward_supernode(sym, values, s, y, g);
-        let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
-        entries += w * (w + 1) / 2 + w * sym.supernode(s).pattern().len();
+        read += entries(sym, s);
     }
-    (reach.len(), entries)
+    (reach.len(), read)
 }
 
 #[cfg(test)]
