@@ -21,17 +21,20 @@
 //! Run with `cargo bench -p krylov-recycle --bench kernels`.
 
 use std::hint::black_box;
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput};
 use krylov_recycle::{CsrMatrix, Exec, IcParams, IncompleteCholesky};
+use rayon::prelude::*;
 
-const SIDE: usize = 283;
+/// Lattice side of the PA-sized matrix (240 267 rows): its working sets (60–150 MB) fit
+/// in this host's 300 MiB L3 when the neighbours leave room, so its figures mix cache and
+/// DRAM.
+const SIDE_PA: usize = 283;
+/// Lattice side of the matrix whose working sets (0.8–2.2 GB) are well beyond the L3, so
+/// every repetition streams from DRAM: the size the bandwidth targets are judged at.
+const SIDE_DRAM: usize = 1000;
 const THREADS: [usize; 2] = [1, 2];
-
-/// Rows of the bandwidth table: kernel, threads, bytes, best time.
-static TABLE: Mutex<Vec<(String, usize, f64, f64)>> = Mutex::new(Vec::new());
 
 /// Deterministic value in [0, 1) for a key (SplitMix64 finaliser): the matrix does not
 /// depend on any RNG crate version.
@@ -107,48 +110,178 @@ fn lattice_matrix(side: usize) -> CsrMatrix {
     }
 }
 
-/// Best of a few timed repetitions, for the bandwidth table.
-fn best_time(mut f: impl FnMut()) -> f64 {
-    f();
-    (0..10)
-        .map(|_| {
+/// STREAM's triad `a = b + s·c` on `TRIAD_LEN`-element arrays (768 MiB in all, beyond the
+/// host's L3), counted as STREAM counts it (24 B per element): the denominator of every
+/// row of the table, measured in the same process just before the kernel.
+struct Triad {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+const TRIAD_LEN: usize = 1 << 25;
+
+impl Triad {
+    fn new() -> Self {
+        Self {
+            a: vec![0.0; TRIAD_LEN],
+            b: (0..TRIAD_LEN).map(|i| hash01(i as u64)).collect(),
+            c: (0..TRIAD_LEN).map(|i| hash01(i as u64 + 1)).collect(),
+        }
+    }
+
+    /// One timed triad on `pool`, in GB/s.
+    fn gbs(&mut self, pool: &rayon::ThreadPool) -> f64 {
+        let (a, b, c) = (&mut self.a, &self.b, &self.c);
+        let chunk = TRIAD_LEN / pool.current_num_threads();
+        let t = Instant::now();
+        pool.install(|| {
+            a.par_chunks_mut(chunk)
+                .zip(b.par_chunks(chunk).zip(c.par_chunks(chunk)))
+                .for_each(|(a, (b, c))| {
+                    for ((a, b), c) in a.iter_mut().zip(b).zip(c) {
+                        *a = b + 3.0 * c;
+                    }
+                })
+        });
+        (24 * TRIAD_LEN) as f64 / t.elapsed().as_secs_f64() / 1e9
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Rows of the bandwidth table, with the triad measured just before each.
+struct Table {
+    triad: Triad,
+    rows: Vec<Row>,
+}
+
+struct Row {
+    kernel: String,
+    size: &'static str,
+    threads: usize,
+    bytes: f64,
+    gbs: f64,
+    triad_gbs: f64,
+    /// Median over the repetitions of kernel GB/s / triad GB/s.
+    ratio: f64,
+}
+
+impl Table {
+    /// Times `f` and the triad alternately, `REPS` times each after one untimed run of
+    /// both, so each kernel time has a triad measured next to it; the noise of the shared
+    /// host then cancels in the ratio.
+    fn measure(
+        &mut self,
+        kernel: &str,
+        size: &'static str,
+        threads: usize,
+        bytes: f64,
+        mut f: impl FnMut(),
+    ) {
+        const REPS: usize = 11;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        self.triad.gbs(&pool);
+        f();
+        let (mut kernel_gbs, mut triad_gbs, mut ratio) = (vec![], vec![], vec![]);
+        for _ in 0..REPS {
+            let triad = self.triad.gbs(&pool);
             let t = Instant::now();
             f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
+            let gbs = bytes / t.elapsed().as_secs_f64() / 1e9;
+            kernel_gbs.push(gbs);
+            triad_gbs.push(triad);
+            ratio.push(gbs / triad);
+        }
+        self.rows.push(Row {
+            kernel: kernel.to_string(),
+            size,
+            threads,
+            bytes,
+            gbs: median(kernel_gbs),
+            triad_gbs: median(triad_gbs),
+            ratio: median(ratio),
+        });
+    }
+
+    fn print(&self) {
+        println!(
+            "\neffective bandwidth, medians of 11 repetitions alternated with a triad \
+             (STREAM's a = b + s·c, 768 MiB)"
+        );
+        println!(
+            "{:<16} {:<5} {:>7} {:>9} {:>8} {:>11} {:>8} {:>12}",
+            "kernel",
+            "size",
+            "threads",
+            "MB moved",
+            "GB/s",
+            "triad GB/s",
+            "% triad",
+            "% of 14.8/28.6"
+        );
+        for r in &self.rows {
+            let stream = if r.threads == 1 { 14.8 } else { 28.6 };
+            println!(
+                "{:<16} {:<5} {:>7} {:>9.1} {:>8.2} {:>11.2} {:>7.0}% {:>11.0}%",
+                r.kernel,
+                r.size,
+                r.threads,
+                r.bytes / 1e6,
+                r.gbs,
+                r.triad_gbs,
+                100.0 * r.ratio,
+                100.0 * r.gbs / stream
+            );
+        }
+    }
 }
 
-fn record(kernel: &str, threads: usize, bytes: f64, secs: f64) {
-    TABLE
-        .lock()
-        .unwrap()
-        .push((kernel.to_string(), threads, bytes, secs));
+/// One problem size: its matrix, and whether criterion also times it (the DRAM size is
+/// only measured for the table, criterion's repetitions at that size take minutes).
+struct Size<'a> {
+    name: &'static str,
+    k: &'a CsrMatrix,
+    criterion: Option<&'a mut Criterion>,
 }
 
-fn bench_spmv(c: &mut Criterion, k: &CsrMatrix) {
+fn bench_spmv(table: &mut Table, size: &mut Size) {
+    let k = size.k;
     let n = k.nrows;
     let x: Vec<f64> = (0..n).map(|i| hash01(i as u64) - 0.5).collect();
     let mut y = vec![0.0; n];
     let bytes = (k.values.len() * 12 + n * (8 + 8 + 8)) as f64;
-    let mut g = c.benchmark_group("spmv");
-    g.throughput(Throughput::BytesDecimal(bytes as u64));
     for t in THREADS {
         let exec = Exec::new(t);
-        record("SpMV", t, bytes, best_time(|| exec.spmv(k, &x, &mut y)));
-        g.bench_function(format!("threads={t}"), |b| {
-            b.iter(|| exec.spmv(black_box(k), &x, &mut y))
-        });
+        table.measure("SpMV", size.name, t, bytes, || exec.spmv(k, &x, &mut y));
     }
-    g.finish();
+    if let Some(c) = size.criterion.as_deref_mut() {
+        let mut g = c.benchmark_group("spmv");
+        g.throughput(Throughput::BytesDecimal(bytes as u64));
+        for t in THREADS {
+            let exec = Exec::new(t);
+            g.bench_function(format!("threads={t}"), |b| {
+                b.iter(|| exec.spmv(black_box(k), &x, &mut y))
+            });
+        }
+        g.finish();
+    }
 }
 
-fn bench_ic(c: &mut Criterion, k: &CsrMatrix) {
+fn bench_ic(table: &mut Table, size: &mut Size) {
+    let k = size.k;
     let n = k.nrows;
     let t0 = Instant::now();
     let ic = IncompleteCholesky::new(k, &IcParams::default()).expect("lattice matrix is SPD");
     eprintln!(
-        "IC(xi = {:e}): nnz(L) = {} ({:.2} x nnz of the lower triangle of K), factored in {:.2} s",
+        "{}: IC(xi = {:e}): nnz(L) = {} ({:.2} x nnz of the lower triangle of K), factored in {:.2} s",
+        size.name,
         IcParams::default().xi,
         ic.nnz(),
         ic.nnz() as f64 / ((k.values.len() + n) / 2) as f64,
@@ -158,30 +291,27 @@ fn bench_ic(c: &mut Criterion, k: &CsrMatrix) {
     let bytes = (2 * (off * 12 + n * 16) + 2 * n * 16) as f64;
     let r: Vec<f64> = (0..n).map(|i| hash01(i as u64 + 7) - 0.5).collect();
     let mut x = r.clone();
-    let mut g = c.benchmark_group("ic_solve");
-    g.throughput(Throughput::BytesDecimal(bytes as u64));
     // The triangular solves are sequential in krylov-recycle (Params::threads does not
     // apply to them), so only one thread count is measured.
-    record(
-        "IC fwd+back",
-        1,
-        bytes,
-        best_time(|| {
-            x.copy_from_slice(&r);
-            ic.solve_in_place(&mut x)
-        }),
-    );
-    g.bench_function("threads=1", |b| {
-        b.iter(|| {
-            x.copy_from_slice(&r);
-            ic.solve_in_place(black_box(&mut x))
-        })
+    table.measure("IC fwd+back", size.name, 1, bytes, || {
+        x.copy_from_slice(&r);
+        ic.solve_in_place(&mut x)
     });
-    g.finish();
+    if let Some(c) = size.criterion.as_deref_mut() {
+        let mut g = c.benchmark_group("ic_solve");
+        g.throughput(Throughput::BytesDecimal(bytes as u64));
+        g.bench_function("threads=1", |b| {
+            b.iter(|| {
+                x.copy_from_slice(&r);
+                ic.solve_in_place(black_box(&mut x))
+            })
+        });
+        g.finish();
+    }
 }
 
-fn bench_projector(c: &mut Criterion, n: usize) {
-    let mut g = c.benchmark_group("projector");
+fn bench_projector(table: &mut Table, size: &mut Size) {
+    let n = size.k.nrows;
     for r in [14usize, 38] {
         // Row-major r × n blocks, as srks::Projector stores C and CᵀK.
         let cmat: Vec<f64> = (0..r * n).map(|i| hash01(i as u64 + 11) - 0.5).collect();
@@ -190,9 +320,21 @@ fn bench_projector(c: &mut Criterion, n: usize) {
         let mut z = z0.clone();
         let mut s = vec![0.0; r];
         let bytes = (2 * r * n * 8 + 3 * n * 8) as f64;
-        g.throughput(Throughput::BytesDecimal(bytes as u64));
         for t in THREADS {
             let exec = Exec::new(t);
+            // Its two halves: CᵀK z (rows_dot) and z -= C s (rows_sub).
+            let half = (r * n * 8 + n * 8) as f64;
+            table.measure(&format!("  CtK z r={r}"), size.name, t, half, || {
+                exec.rows_dot(&ck, &z, &mut s)
+            });
+            table.measure(
+                &format!("  z-=C s r={r}"),
+                size.name,
+                t,
+                half + (n * 8) as f64,
+                || exec.rows_sub(&cmat, &s, &mut z),
+            );
+            z.copy_from_slice(&z0);
             // The r × r Cholesky solve between the two products is O(r²) and left out.
             let mut apply = |z: &mut [f64]| {
                 exec.rows_dot(&ck, z, &mut s);
@@ -202,54 +344,50 @@ fn bench_projector(c: &mut Criterion, n: usize) {
                 }
                 exec.rows_sub(&cmat, &s, z);
             };
-            record(
-                &format!("projector r={r}"),
-                t,
-                bytes,
-                best_time(|| apply(&mut z)),
-            );
+            let name = format!("projector r={r}");
+            table.measure(&name, size.name, t, bytes, || apply(&mut z));
             z.copy_from_slice(&z0);
-            g.bench_function(format!("r={r}/threads={t}"), |b| {
-                b.iter(|| apply(black_box(&mut z)))
-            });
+            if let Some(c) = size.criterion.as_deref_mut() {
+                let mut g = c.benchmark_group("projector");
+                g.throughput(Throughput::BytesDecimal(bytes as u64));
+                g.bench_function(format!("r={r}/threads={t}"), |b| {
+                    b.iter(|| apply(black_box(&mut z)))
+                });
+                g.finish();
+            }
         }
     }
-    g.finish();
 }
 
 fn main() {
-    let t0 = Instant::now();
-    let k = lattice_matrix(SIDE);
-    eprintln!(
-        "lattice matrix: {} rows, {} nonzeros ({:.1} per row), built in {:.2} s",
-        k.nrows,
-        k.values.len(),
-        k.values.len() as f64 / k.nrows as f64,
-        t0.elapsed().as_secs_f64()
-    );
     let mut c = Criterion::default()
         .sample_size(10)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
         .configure_from_args();
-    bench_spmv(&mut c, &k);
-    bench_ic(&mut c, &k);
-    bench_projector(&mut c, k.nrows);
-    c.final_summary();
-
-    println!("\neffective bandwidth (best of 10; STREAM triad 14.8 GB/s @1 thread, 28.6 GB/s @2)");
-    println!(
-        "{:<16} {:>7} {:>10} {:>10} {:>8} {:>9}",
-        "kernel", "threads", "MB moved", "time ms", "GB/s", "% STREAM"
-    );
-    for (name, t, bytes, secs) in TABLE.lock().unwrap().iter() {
-        let gbs = bytes / secs / 1e9;
-        let stream = if *t == 1 { 14.8 } else { 28.6 };
-        println!(
-            "{name:<16} {t:>7} {:>10.1} {:>10.3} {gbs:>8.2} {:>8.0}%",
-            bytes / 1e6,
-            secs * 1e3,
-            100.0 * gbs / stream
+    let mut table = Table {
+        triad: Triad::new(),
+        rows: Vec::new(),
+    };
+    for (name, side) in [("PA", SIDE_PA), ("DRAM", SIDE_DRAM)] {
+        let t0 = Instant::now();
+        let k = lattice_matrix(side);
+        eprintln!(
+            "{name}: lattice matrix: {} rows, {} nonzeros ({:.1} per row), built in {:.2} s",
+            k.nrows,
+            k.values.len(),
+            k.values.len() as f64 / k.nrows as f64,
+            t0.elapsed().as_secs_f64()
         );
+        let mut size = Size {
+            name,
+            k: &k,
+            criterion: (name == "PA").then_some(&mut c),
+        };
+        bench_spmv(&mut table, &mut size);
+        bench_ic(&mut table, &mut size);
+        bench_projector(&mut table, &mut size);
     }
+    c.final_summary();
+    table.print();
 }

@@ -31,6 +31,10 @@ pub enum SolveError {
     Factorization(String),
     #[error("matrix is not positive definite (pivot {pivot} failed)")]
     NotPositiveDefinite { pivot: usize },
+    /// `K` breaks an invariant of [`CsrMatrix`](crate::CsrMatrix) (see
+    /// [`CsrMatrix::validate`](crate::CsrMatrix::validate)).
+    #[error("invalid matrix K: {0}")]
+    InvalidMatrix(MatrixError),
     /// `max_iter` was reached. `solution` is the last iterate, `rel_residual` its true
     /// `‖f − K u‖ / ‖f‖`.
     #[error("no convergence after {iterations} iterations (relative residual {rel_residual:e})")]

@@ -1,18 +1,26 @@
 //! Threshold incomplete Cholesky IC(ξ), `A ≈ L Lᵀ`, the preconditioner of Algorithm 1.
 //!
 //! # What ξ means
-//! Column `j` of L is computed left-looking; an off-diagonal entry is dropped when
+//! By default the factorisation works on the symmetrically scaled matrix
+//! `Ã = D^{-1/2} A D^{-1/2}`, `D = diag(A)` (unit diagonal), and returns the factor of `A`
+//! itself, `L = D^{1/2} L̃`. Column `j` of `L̃` is computed left-looking; an off-diagonal
+//! entry is dropped when
 //!
 //! ```text
-//! |L_ij| < ξ · ‖A(j:n, j)‖₁        (i > j)
+//! |L̃_ij| < ξ · ‖Ã(j:n, j)‖₁        (i > j)
 //! ```
 //!
-//! with `A(j:n, j)` the lower part of column `j` of the (possibly shifted) matrix — the
-//! definition of MATLAB `ichol(A, struct('type','ict','droptol',ξ))`. No diagonal
-//! scaling is applied. The diagonal is never dropped. `ξ = 0` keeps every entry and gives
-//! the exact Cholesky factor (natural ordering). An optional `fill_cap` keeps at most that
-//! many off-diagonal entries per column, the largest in magnitude (Lin & Moré's memory
-//! bound).
+//! with `Ã(j:n, j)` the lower part of column `j` of the (possibly shifted) scaled matrix:
+//! the definition of MATLAB `ichol(A, struct('type','ict','droptol',ξ))` applied to `Ã`.
+//! The scaling makes the factor independent of the units of the dofs: `IC(S A S) =
+//! S IC(A)` for any positive diagonal `S`. It matters for beam lattices, whose rotation
+//! and translation dofs differ in scale: on the paper's P0 the unscaled factor breaks
+//! down for every ξ ≥ 3e-5 and only succeeds with a shift `α ≈ 1` (1 374 PCG iterations
+//! at ξ = 3e-5), the scaled one needs no shift for ξ ≤ 1e-3 (57 iterations at ξ = 1e-3,
+//! with nnz(L) = 0.93 nnz(K)). [`IcParams::scaling`] `= false` gives the unscaled rule on
+//! `A`. The diagonal is never dropped. `ξ = 0` keeps every entry and gives the exact
+//! Cholesky factor (natural ordering). An optional `fill_cap` keeps at most that many
+//! off-diagonal entries per column, the largest in magnitude (Lin & Moré's memory bound).
 //!
 //! # Breakdown
 //! A non-positive (or non-finite, or `≤ ε·|a_jj|`) pivot restarts the factorisation of
@@ -40,9 +48,13 @@
 
 use crate::csr::CsrMatrix;
 use crate::error::SolveError;
+use crate::kernels::positive;
 use crate::op::Precond;
+use crate::simd::prefetch_entries;
 
 const NONE: u32 = u32::MAX;
+/// How far ahead (in entries of L) the triangular solves prefetch, as the SpMV does.
+const PF: usize = 1024;
 
 /// Parameters of [`IncompleteCholesky::new`].
 #[derive(Debug, Clone, PartialEq)]
@@ -55,6 +67,9 @@ pub struct IcParams {
     pub initial_shift: f64,
     /// Maximum factorisation attempts (the first is unshifted). Default `40`.
     pub max_attempts: usize,
+    /// Factor the unit-diagonal scaling of the matrix (see the module doc). Default
+    /// `true`.
+    pub scaling: bool,
 }
 
 impl Default for IcParams {
@@ -64,6 +79,7 @@ impl Default for IcParams {
             fill_cap: None,
             initial_shift: 1e-3,
             max_attempts: 40,
+            scaling: true,
         }
     }
 }
@@ -107,14 +123,24 @@ impl IncompleteCholesky {
         if let Some(index) = a.first_non_finite() {
             return Err(SolveError::NonFinite { what: "K", index });
         }
+        let scale = if params.scaling {
+            let d = a.diagonal();
+            if let Some(pivot) = d.iter().position(|&v| !positive(v)) {
+                return Err(SolveError::NotPositiveDefinite { pivot });
+            }
+            d.iter().map(|v| 1.0 / v.sqrt()).collect()
+        } else {
+            Vec::new()
+        };
         let mut ws = Workspace::new(a.nrows);
         let mut shift = 0.0;
         let mut last_pivot = 0;
         for attempt in 1..=params.max_attempts.max(1) {
-            match factor(a, params, shift, &mut ws) {
+            match factor(a, &scale, params, shift, &mut ws) {
                 Ok(mut l) => {
                     l.shift = shift;
                     l.attempts = attempt;
+                    l.unscale(&scale);
                     return Ok(l);
                 }
                 Err(p) => last_pivot = p,
@@ -126,6 +152,21 @@ impl IncompleteCholesky {
             };
         }
         Err(SolveError::NotPositiveDefinite { pivot: last_pivot })
+    }
+
+    /// `L = D^{1/2} L̃` from the factor `L̃` of the scaled matrix (`scale` = the
+    /// diagonal of `D^{-1/2}`, empty when unscaled).
+    fn unscale(&mut self, scale: &[f64]) {
+        if scale.is_empty() {
+            return;
+        }
+        for j in 0..self.n {
+            self.diag[j] /= scale[j];
+            let (lo, hi) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            for (v, &i) in self.values[lo..hi].iter_mut().zip(&self.row_idx[lo..hi]) {
+                *v /= scale[i as usize];
+            }
+        }
     }
 
     /// Dimension.
@@ -177,6 +218,7 @@ impl IncompleteCholesky {
             let yj = x[j] / self.diag[j];
             x[j] = yj;
             let (lo, hi) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            prefetch_entries(&self.values, &self.row_idx, lo + PF, hi + PF);
             for (&i, &v) in self.row_idx[lo..hi].iter().zip(&self.values[lo..hi]) {
                 x[i as usize] -= v * yj;
             }
@@ -184,6 +226,12 @@ impl IncompleteCholesky {
         // Backward Lᵀ z = y: row j of Lᵀ is column j of L (gather).
         for j in (0..self.n).rev() {
             let (lo, hi) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            prefetch_entries(
+                &self.values,
+                &self.row_idx,
+                lo.saturating_sub(PF),
+                hi.saturating_sub(PF),
+            );
             let mut s = x[j];
             for (&i, &v) in self.row_idx[lo..hi].iter().zip(&self.values[lo..hi]) {
                 s -= v * x[i as usize];
@@ -224,9 +272,11 @@ impl Workspace {
     }
 }
 
-/// One factorisation attempt of `A + shift·diag(A)`; `Err(j)` at a failed pivot `j`.
+/// One factorisation attempt of `S A S + shift·diag(S A S)`, `S = diag(scale)` (the
+/// identity when `scale` is empty); `Err(j)` at a failed pivot `j`.
 fn factor(
     a: &CsrMatrix,
+    scale: &[f64],
     params: &IcParams,
     shift: f64,
     ws: &mut Workspace,
@@ -261,7 +311,12 @@ fn factor(
         let mut norm1 = 0.0;
         mark[j] = ju;
         w[j] = 0.0;
+        let sj = scale.get(j).copied();
         for (&c, &v) in cols[start..].iter().zip(&vals[start..]) {
+            let v = match sj {
+                Some(sj) => sj * v * scale[c as usize],
+                None => v,
+            };
             if c == ju {
                 ajj = v * (1.0 + shift);
                 w[j] = ajj;

@@ -21,6 +21,13 @@ const MAX_BLOCKS: usize = 256;
 const MIN_BLOCK: usize = 4096;
 /// Rows per parallel SpMV task.
 const SPMV_ROWS: usize = 2048;
+/// How far ahead (in entries) the SpMV prefetches values and columns: with the hardware
+/// prefetcher alone one core read 74 % of the triad's bandwidth, with this hint 93–100 %
+/// (`kernels` bench, 3 million rows).
+const PF: usize = 1024;
+/// Stretch length and prefetch distance of the projector's row dot products.
+const DOT_STRETCH: usize = 512;
+const DOT_PF: usize = 1024;
 /// Elements per parallel axpy task.
 const AXPY_CHUNK: usize = 16384;
 
@@ -43,16 +50,31 @@ crate::simd::multiversion!(fn dot_seq[](x: &[f64], y: &[f64]) -> f64 = dot_seq_b
 /// `dot_seq`, compiled for the CPU's vector width ([`crate::simd`]).
 #[inline(always)]
 fn dot_seq_body(x: &[f64], y: &[f64]) -> f64 {
+    let m = x.len().min(y.len()) / 4 * 4;
     let mut s = [0.0f64; 4];
-    let xc = x.chunks_exact(4);
-    let yc = y.chunks_exact(4);
-    let (xr, yr) = (xc.remainder(), yc.remainder());
-    for (a, b) in xc.zip(yc) {
+    dot_lanes_body(&mut s, &x[..m], &y[..m]);
+    dot_finish(s, &x[m..], &y[m..])
+}
+
+crate::simd::multiversion!(fn dot_lanes[](s: &mut [f64; 4], x: &[f64], y: &[f64]) = dot_lanes_body[]);
+
+/// The body of [`dot_seq_body`] on a stretch whose length is a multiple of 4: entry `k`
+/// goes into the partial sum `s[k mod 4]`. A dot product split into such stretches
+/// (then [`dot_finish`]) gives the bits of `dot_seq` on the whole.
+#[inline(always)]
+fn dot_lanes_body(s: &mut [f64; 4], x: &[f64], y: &[f64]) {
+    debug_assert_eq!(x.len() % 4, 0);
+    for (a, b) in x.chunks_exact(4).zip(y.chunks_exact(4)) {
         s[0] += a[0] * b[0];
         s[1] += a[1] * b[1];
         s[2] += a[2] * b[2];
         s[3] += a[3] * b[3];
     }
+}
+
+/// Adds up the partial sums of [`dot_lanes_body`] and the last `len mod 4` products.
+#[inline(always)]
+fn dot_finish(s: [f64; 4], xr: &[f64], yr: &[f64]) -> f64 {
     let mut t = (s[0] + s[1]) + (s[2] + s[3]);
     for (a, b) in xr.iter().zip(yr) {
         t += a * b;
@@ -71,15 +93,28 @@ fn accumulate_body(acc: &mut [f64], c: f64, row: &[f64]) {
 }
 
 /// `y[i] = (A x)[i]` for the rows `row0 .. row0 + y.len()`.
+///
+/// Each row is summed in four interleaved partial sums (entry `k` into sum `k mod 4`),
+/// added as `(s0 + s1) + (s2 + s3)`, then the last `len mod 4` entries in order. With
+/// AVX2 the four sums are the lanes of one register fed by a gather of `x`; the
+/// arithmetic is the same, so both paths give the same bits.
 #[inline]
 pub(crate) fn spmv_rows(a: &CsrMatrix, row0: usize, x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if x.len() <= i32::MAX as usize && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2; the gathers' indices fit in an i32.
+        unsafe { spmv_rows_avx2(a, row0, x, y) };
+        return;
+    }
+    spmv_rows_scalar(a, row0, x, y);
+}
+
+/// [`spmv_rows`] without vector instructions.
+fn spmv_rows_scalar(a: &CsrMatrix, row0: usize, x: &[f64], y: &mut [f64]) {
     for (k, yi) in y.iter_mut().enumerate() {
         let i = row0 + k;
         let (lo, hi) = (a.row_ptr[i], a.row_ptr[i + 1]);
-        let cols = &a.col_idx[lo..hi];
-        let vals = &a.values[lo..hi];
-        // Four interleaved sums cut the dependent-add chain (rows hold ~20 entries; the
-        // chain, not memory, bounded the one-sum loop); the order is fixed all the same.
+        let (cols, vals) = (&a.col_idx[lo..hi], &a.values[lo..hi]);
         let (cp, vp) = (cols.chunks_exact(4), vals.chunks_exact(4));
         let (cr, vr) = (cp.remainder(), vp.remainder());
         let mut s = [0.0f64; 4];
@@ -92,6 +127,50 @@ pub(crate) fn spmv_rows(a: &CsrMatrix, row0: usize, x: &[f64], y: &mut [f64]) {
         let mut t = (s[0] + s[1]) + (s[2] + s[3]);
         for (&c, &v) in cr.iter().zip(vr) {
             t += v * x[c as usize];
+        }
+        *yi = t;
+    }
+}
+
+/// [`spmv_rows`] with the four partial sums in one AVX2 register.
+///
+/// # Safety
+/// The CPU must have AVX2 and `x.len()` must fit in an `i32`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn spmv_rows_avx2(a: &CsrMatrix, row0: usize, x: &[f64], y: &mut [f64]) {
+    use std::arch::x86_64::*;
+    for (k, yi) in y.iter_mut().enumerate() {
+        let i = row0 + k;
+        let (lo, hi) = (a.row_ptr[i], a.row_ptr[i + 1]);
+        let (cols, vals) = (&a.col_idx[lo..hi], &a.values[lo..hi]);
+        // One bounds check per row, on its largest column, instead of one per entry.
+        let max = cols.iter().fold(0u32, |m, &c| m.max(c));
+        assert!(
+            cols.is_empty() || (max as usize) < x.len(),
+            "column {max} of row {i} is out of range for a vector of length {}",
+            x.len()
+        );
+        let m = cols.len() / 4 * 4;
+        crate::simd::prefetch_entries(&a.values, &a.col_idx, lo + PF, hi + PF);
+        let mut acc = _mm256_setzero_pd();
+        for q in (0..m).step_by(4) {
+            // SAFETY: q + 4 <= m <= cols.len() = vals.len(); every gathered column is
+            // at most `max` < x.len().
+            unsafe {
+                let idx = _mm_loadu_si128(cols.as_ptr().add(q).cast());
+                let xv = _mm256_i32gather_pd::<8>(x.as_ptr(), idx);
+                let v = _mm256_loadu_pd(vals.as_ptr().add(q));
+                acc = _mm256_add_pd(acc, _mm256_mul_pd(v, xv));
+            }
+        }
+        let mut s = [0.0f64; 4];
+        // SAFETY: `s` holds four f64.
+        unsafe { _mm256_storeu_pd(s.as_mut_ptr(), acc) };
+        let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+        for (&c, &v) in cols[m..].iter().zip(&vals[m..]) {
+            // SAFETY: c <= max < x.len().
+            t += v * unsafe { *x.get_unchecked(c as usize) };
         }
         *yi = t;
     }
@@ -255,9 +334,25 @@ impl Exec {
             let j0 = g * GROUP;
             let block = |(b, sb): (usize, &mut [f64; GROUP])| {
                 let (lo, hi) = (b * bl, ((b + 1) * bl).min(n));
+                let (len, xs) = (hi - lo, &x[lo..hi]);
+                let m = len / 4 * 4;
                 for (q, s) in sb[..outg.len()].iter_mut().enumerate() {
-                    let row = &rows[(j0 + q) * n..(j0 + q + 1) * n];
-                    *s = dot_seq(&row[lo..hi], &x[lo..hi]);
+                    let start = (j0 + q) * n + lo;
+                    let seg = &rows[start..start + len];
+                    let mut lanes = [0.0f64; 4];
+                    // In stretches, each with a prefetch hint PF entries ahead in the
+                    // order the rows are read: this row's segment, then the next's.
+                    for c in (0..m).step_by(DOT_STRETCH) {
+                        let ahead = if c + DOT_PF < len {
+                            start + c + DOT_PF
+                        } else {
+                            start + n + c + DOT_PF - len
+                        };
+                        crate::simd::prefetch(rows, ahead, ahead + DOT_STRETCH);
+                        let e = (c + DOT_STRETCH).min(m);
+                        dot_lanes(&mut lanes, &seg[c..e], &xs[c..e]);
+                    }
+                    *s = dot_finish(lanes, &seg[m..], &xs[m..]);
                 }
             };
             match &self.pool {
@@ -293,8 +388,8 @@ impl Exec {
                 let acc = &mut acc[..zs.len()];
                 acc.fill(0.0);
                 for (j, &cj) in coef.iter().enumerate() {
-                    let row = &rows[j * n + base..j * n + base + zs.len()];
-                    accumulate(acc, cj, row);
+                    let lo = j * n + base;
+                    accumulate(acc, cj, &rows[lo..lo + zs.len()]);
                 }
                 for (zi, a) in zs.iter_mut().zip(acc.iter()) {
                     *zi -= a;
@@ -311,5 +406,81 @@ impl Exec {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A matrix whose rows hold 0 to 12 entries (every remainder mod 4), with values and
+    /// columns from a fixed pseudo-random sequence.
+    fn ragged_matrix(n: usize) -> CsrMatrix {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut triplets = Vec::new();
+        for i in 0..n {
+            for _ in 0..i % 13 {
+                let j = (next() % n as u64) as usize;
+                let v = (next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                triplets.push((i, j, v));
+            }
+        }
+        CsrMatrix::from_triplets(n, n, &triplets)
+    }
+
+    #[test]
+    fn vector_spmv_gives_the_bits_of_the_scalar_loop() {
+        let a = ragged_matrix(500);
+        let x: Vec<f64> = (0..500).map(|i| (i as f64 * 0.37).sin()).collect();
+        let (mut y, mut y_scalar) = (vec![0.0; 500], vec![0.0; 500]);
+        spmv_rows(&a, 0, &x, &mut y);
+        spmv_rows_scalar(&a, 0, &x, &mut y_scalar);
+        assert!(
+            y.iter()
+                .zip(&y_scalar)
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        );
+        // And against a plain sum in another order, to a rounding tolerance.
+        for i in 0..500 {
+            let (cols, vals) = a.row(i);
+            let exact: f64 = cols.iter().zip(vals).map(|(&c, v)| v * x[c as usize]).sum();
+            assert!(
+                (y[i] - exact).abs() <= 1e-14 * (1.0 + exact.abs()),
+                "row {i}"
+            );
+        }
+        // Rows past the first, as the parallel chunks call it.
+        let mut tail = vec![0.0; 300];
+        spmv_rows(&a, 200, &x, &mut tail);
+        assert_eq!(&tail[..], &y[200..]);
+    }
+
+    #[test]
+    #[should_panic(expected = "out of range")]
+    fn spmv_refuses_a_column_outside_the_vector() {
+        let mut a = ragged_matrix(20);
+        *a.col_idx.last_mut().unwrap() = 20;
+        let mut y = vec![0.0; 20];
+        spmv_rows(&a, 0, &[1.0; 20], &mut y);
+    }
+
+    #[test]
+    fn split_dot_products_give_the_bits_of_one() {
+        let x: Vec<f64> = (0..5003).map(|i| (i as f64 * 0.11).cos()).collect();
+        let y: Vec<f64> = (0..5003).map(|i| (i as f64 * 0.07).sin()).collect();
+        let m = 5000;
+        let mut lanes = [0.0; 4];
+        for c in (0..m).step_by(DOT_STRETCH) {
+            let e = (c + DOT_STRETCH).min(m);
+            dot_lanes(&mut lanes, &x[c..e], &y[c..e]);
+        }
+        let split = dot_finish(lanes, &x[m..], &y[m..]);
+        assert_eq!(split.to_bits(), dot_seq(&x, &y).to_bits());
     }
 }

@@ -327,6 +327,7 @@ impl SequenceSolver {
                 got: k.ncols,
             });
         }
+        k.validate().map_err(SolveError::InvalidMatrix)?;
         check_vec("f", f, n)?;
         if u.len() != n {
             return Err(SolveError::DimensionMismatch {

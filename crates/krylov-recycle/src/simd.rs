@@ -39,3 +39,32 @@ macro_rules! multiversion {
 }
 
 pub(crate) use multiversion;
+
+/// Asks the CPU to bring into cache the elements `lo..hi` of `data` (clipped to it), one
+/// hint per 64-byte line. Used some way ahead of the elements being read, on the streams
+/// (matrix rows or columns one after another, segments of many vectors in turn) that
+/// the hardware prefetcher picks up too late; measured in the `kernels` bench. A hint
+/// changes no result.
+#[inline(always)]
+pub(crate) fn prefetch<T>(data: &[T], lo: usize, hi: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // Steps of one line: every line in lo..hi gets a hint, and the ranges of
+        // consecutive calls leave no line out between them.
+        let step = (64 / size_of::<T>()).max(1);
+        for p in (lo..hi.min(data.len())).step_by(step) {
+            // SAFETY: p < data.len(); a prefetch has no effect on the program state.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(data.as_ptr().add(p).cast()) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (data, lo, hi);
+}
+
+/// [`prefetch`] of the entries `lo..hi` of a sparse matrix's `values` and `index`.
+#[inline(always)]
+pub(crate) fn prefetch_entries(values: &[f64], index: &[u32], lo: usize, hi: usize) {
+    prefetch(values, lo, hi);
+    prefetch(index, lo, hi);
+}

@@ -3,6 +3,7 @@ mod common;
 
 use common::*;
 use faer::Side;
+use krylov_recycle::pcg::{CgWorkspace, pcg};
 use krylov_recycle::{
     CsrMatrix, Exec, IcParams, IncompleteCholesky, MatrixError, Params, SequenceSolver, Strategy,
     SymBlock,
@@ -195,16 +196,97 @@ fn ic_drops_and_caps() {
     .unwrap();
     assert!(ict.nnz() < exact.nnz());
     assert!(capped.nnz() <= a.nrows * 3);
-    // Dropping rule: every kept off-diagonal satisfies |L_ij| ≥ ξ‖A(j:n,j)‖₁.
-    let l = ict.to_lower_csr();
-    let lt = to_dense(&l);
+    // Dropping rule, on the unit-diagonal scaling Ã = D^{-1/2} A D^{-1/2} and its factor
+    // L̃ = D^{-1/2} L: every kept off-diagonal satisfies |L̃_ij| ≥ ξ‖Ã(j:n,j)‖₁.
+    let a = scaled(&laplace2d(30, 30), |i| 10f64.powi(i as i32 % 7 - 3));
+    let d = a.diagonal();
+    let ict = IncompleteCholesky::new(
+        &a,
+        &IcParams {
+            xi: 1e-2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let lt = to_dense(&ict.to_lower_csr());
+    let mut kept = 0;
     for j in 0..a.nrows {
-        let norm1: f64 = (j..a.nrows).map(|i| a.get(i, j).unwrap_or(0.0).abs()).sum();
+        let norm1: f64 = (j..a.nrows)
+            .map(|i| a.get(i, j).unwrap_or(0.0).abs() / (d[i] * d[j]).sqrt())
+            .sum();
         for i in j + 1..a.nrows {
-            let v = lt[(i, j)];
-            assert!(v == 0.0 || v.abs() >= 1e-2 * norm1);
+            let v = lt[(i, j)] / d[i].sqrt();
+            assert!(v == 0.0 || v.abs() >= 1e-2 * norm1, "L[{i},{j}] = {v}");
+            kept += usize::from(v != 0.0);
         }
     }
+    assert!(kept > a.nrows, "the rule kept only {kept} entries");
+}
+
+/// `S A S` with `S = diag(s(i))`.
+fn scaled(a: &CsrMatrix, s: impl Fn(usize) -> f64) -> CsrMatrix {
+    let mut b = a.clone();
+    for i in 0..b.nrows {
+        for p in b.row_ptr[i]..b.row_ptr[i + 1] {
+            b.values[p] *= s(i) * s(b.col_idx[p] as usize);
+        }
+    }
+    b
+}
+
+/// The scaled factor does not depend on the units of the dofs, IC(S A S) = S IC(A):
+/// the same entries are kept, PCG takes the same number of iterations, and no shift is
+/// needed however wide the scales. Without scaling the factor of the badly scaled matrix
+/// drops other entries.
+#[test]
+fn scaled_ic_is_invariant_under_a_diagonal_change_of_units() {
+    let a = laplace2d(20, 20);
+    let s = |i: usize| 10f64.powi((i * 7 % 9) as i32 - 4);
+    let b = scaled(&a, s);
+    let params = IcParams {
+        xi: 3e-2,
+        ..Default::default()
+    };
+    let la = IncompleteCholesky::new(&a, &params).unwrap();
+    let lb = IncompleteCholesky::new(&b, &params).unwrap();
+    assert_eq!((la.shift(), lb.shift()), (0.0, 0.0));
+    assert_eq!(la.nnz(), lb.nnz());
+    let (da, db) = (to_dense(&la.to_lower_csr()), to_dense(&lb.to_lower_csr()));
+    for i in 0..a.nrows {
+        for j in 0..=i {
+            let want = s(i) * da[(i, j)];
+            assert!(
+                (db[(i, j)] - want).abs() <= 1e-12 * want.abs().max(s(i)),
+                "L[{i},{j}]"
+            );
+        }
+    }
+    let iterations = |k: &CsrMatrix, m: &IncompleteCholesky| {
+        let f: Vec<f64> = (0..k.nrows)
+            .map(|i| s(i) * ((i % 5) as f64 - 2.0))
+            .collect();
+        let mut u = vec![0.0; k.nrows];
+        let info = pcg(
+            k,
+            m,
+            &f,
+            &mut u,
+            &Params::default(),
+            &mut CgWorkspace::default(),
+        );
+        info.unwrap().iterations
+    };
+    let (ia, ib) = (iterations(&a, &la), iterations(&b, &lb));
+    assert!(ia.abs_diff(ib) <= 1, "{ia} vs {ib} iterations");
+    let unscaled = IncompleteCholesky::new(
+        &b,
+        &IcParams {
+            scaling: false,
+            ..params
+        },
+    )
+    .unwrap();
+    assert_ne!(unscaled.nnz(), lb.nnz());
 }
 
 #[test]

@@ -4,8 +4,8 @@ mod common;
 use common::*;
 use krylov_recycle::pcg::{CgWorkspace, pcg};
 use krylov_recycle::{
-    Certificate, CsrMatrix, IdentityPrecond, Params, SequenceSolver, SolveError, StopRule,
-    Strategy, SymBlock,
+    Certificate, CsrMatrix, IdentityPrecond, MatrixError, Params, SequenceSolver, SolveError,
+    StopRule, Strategy, SymBlock,
 };
 
 const ALL: [Strategy; 6] = [
@@ -137,7 +137,7 @@ fn explicit_equals_plain_srks_on_many_local_changes() {
 
 #[test]
 fn srks_same_system_twice_converges_at_once() {
-    let k = laplace2d(40, 40);
+    let k = laplace2d(60, 60);
     let f = random_vec(k.nrows, 41);
     let mut s = SequenceSolver::new(Params {
         strategy: Strategy::Srks,
@@ -264,6 +264,28 @@ fn nan_in_f_is_non_finite() {
             index: 3
         })
     ));
+}
+
+#[test]
+fn a_column_out_of_range_is_an_invalid_matrix_for_every_strategy() {
+    let mut k = laplace2d(4, 4);
+    // The last entry of the last row points past the last column.
+    *k.col_idx.last_mut().unwrap() = 16;
+    for st in ALL {
+        let mut s = SequenceSolver::new(Params {
+            strategy: st,
+            ..Params::default()
+        });
+        let mut u = vec![0.0; 16];
+        let r = s.solve(&k, &[1.0; 16], None, &mut u);
+        assert_eq!(
+            r,
+            Err(SolveError::InvalidMatrix(MatrixError::UnsortedRow {
+                row: 15
+            })),
+            "{st:?}"
+        );
+    }
 }
 
 #[test]
