@@ -1,4 +1,4 @@
-//! `cargo xtask reproduce [--quick] [--only STEPS]`: the paper's tables and figures,
+//! `cargo xtask reproduce [--quick] [--full STEPS] [--only STEPS]`: the paper's tables and figures,
 //! regenerated one step at a time into `docs/results.md` and `docs/figures/*.png`.
 //!
 //! Every number comes from one invocation of the release `crack` binary, run from the
@@ -26,6 +26,8 @@
 //!
 //! `--quick` shrinks every run (sizes in [`Sizes`]) so the whole reproduction takes
 //! minutes on two cores; without it the runs have the paper's sizes and take hours.
+//! `--quick --full STEPS` runs the listed steps at the paper's sizes and the others
+//! quick (e.g. `--full table2,p0,fig2-3`: P0 to failure takes minutes, PA and PB hours).
 //!
 //! # References
 //! S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace strategy
@@ -53,7 +55,7 @@ const XI_SWEEP: [&str; 9] = [
 ];
 
 /// ξ of the later steps when `table2` does not run (its usual optimum on P0).
-const DEFAULT_XI: &str = "1e-4";
+const DEFAULT_XI: &str = "1e-3";
 
 /// Ritz selection thresholds δ of the Figs 8 and 10 sweeps.
 const DELTA_SWEEP: [&str; 7] = ["1e-4", "1e-5", "1e-6", "1e-7", "1e-8", "1e-10", "1e-12"];
@@ -150,10 +152,13 @@ impl RunResult {
 
 struct Repro {
     crack: PathBuf,
-    quick: bool,
-    sizes: &'static Sizes,
-    /// Result files, relative to the root.
-    out: String,
+    /// Mode of the step being run (set before each step).
+    quick: Cell<bool>,
+    sizes: Cell<&'static Sizes>,
+    /// Result files of the step being run, relative to the root.
+    out: Cell<&'static str>,
+    /// The steps run in quick and in full mode, for the header.
+    modes: std::cell::RefCell<Vec<(&'static str, bool)>>,
     /// IC threshold of every iterative run after Table 2: its fastest ξ, as the paper
     /// fixes ξ = 1e-8 from its Table 2.
     xi: Cell<&'static str>,
@@ -163,23 +168,31 @@ struct Repro {
 pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
     let mut quick = false;
     let mut only: Option<Vec<String>> = None;
+    let mut full: Vec<String> = Vec::new();
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--quick" => quick = true,
-            "--only" => {
-                let v = it.next().ok_or("--only needs a value")?;
+            flag @ ("--only" | "--full") => {
+                let v = it.next().ok_or(format!("{flag} needs a value"))?;
                 let steps: Vec<String> = v.split(',').map(String::from).collect();
                 if let Some(bad) = steps.iter().find(|s| !STEPS.contains(&s.as_str())) {
                     return Err(format!(
-                        "--only: unknown step `{bad}` ({})",
+                        "{flag}: unknown step `{bad}` ({})",
                         STEPS.join(", ")
                     ));
                 }
-                only = Some(steps);
+                if flag == "--only" {
+                    only = Some(steps);
+                } else {
+                    full = steps;
+                }
             }
             other => return Err(format!("reproduce: unknown option {other}")),
         }
+    }
+    if !full.is_empty() && !quick {
+        return Err("--full STEPS goes with --quick (without it every step is full)".into());
     }
     let command = format!("cargo xtask reproduce {}", args.join(" "))
         .trim_end()
@@ -187,16 +200,17 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
     let start = Instant::now();
     let r = Repro {
         crack: crate::build_crack()?,
-        quick,
-        sizes: if quick { &QUICK } else { &FULL },
-        out: if quick {
-            "results/reproduce-quick".into()
-        } else {
-            "results/reproduce".into()
-        },
+        quick: Cell::new(quick),
+        sizes: Cell::new(&QUICK),
+        out: Cell::new(""),
+        modes: Default::default(),
         xi: Cell::new(DEFAULT_XI),
     };
-    for dir in [r.out.as_str(), "docs/figures"] {
+    for dir in [
+        "results/reproduce-quick",
+        "results/reproduce",
+        "docs/figures",
+    ] {
         let d = root().join(dir);
         std::fs::create_dir_all(&d).map_err(|e| format!("{}: {e}", d.display()))?;
     }
@@ -206,7 +220,19 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
         if only.as_ref().is_some_and(|o| !o.iter().any(|s| s == step)) {
             continue;
         }
-        eprintln!("xtask: === {step} ===");
+        let step_quick = quick && !full.iter().any(|s| s == step);
+        r.quick.set(step_quick);
+        r.sizes.set(if step_quick { &QUICK } else { &FULL });
+        r.out.set(if step_quick {
+            "results/reproduce-quick"
+        } else {
+            "results/reproduce"
+        });
+        r.modes.borrow_mut().push((step, step_quick));
+        eprintln!(
+            "xtask: === {step} ({}) ===",
+            if step_quick { "quick" } else { "full" }
+        );
         let t = Instant::now();
         let section = match step {
             "table1" => r.table1(),
@@ -278,7 +304,7 @@ impl Repro {
         sub: &str,
         name: &str,
     ) -> RunResult {
-        let dir = format!("{}/{sub}", self.out);
+        let dir = format!("{}/{sub}", self.out.get());
         let _ = std::fs::create_dir_all(root().join(&dir));
         let h5 = format!("{dir}/{name}.h5");
         let _ = std::fs::remove_file(root().join(&h5));
@@ -312,7 +338,7 @@ impl Repro {
         if files.is_empty() {
             return Err("no result file to plot".into());
         }
-        let out = format!("{}/plots/{dir}", self.out);
+        let out = format!("{}/plots/{dir}", self.out.get());
         let mut args: Vec<String> = vec!["plot".into(), "--in".into()];
         args.extend(files.iter().map(|s| s.to_string()));
         args.extend(["--out".into(), out.clone()]);
@@ -382,7 +408,7 @@ impl Repro {
     }
 
     fn mode_note(&self, full: &str) -> String {
-        if self.quick {
+        if self.quick.get() {
             "quick mode".into()
         } else {
             full.into()
@@ -478,23 +504,30 @@ impl Repro {
         let _ = writeln!(
             s,
             "- Every table gives the exact command beside its numbers; result files are in \
-             `{}/` (not committed), figures in `docs/figures/`.",
-            self.out
+             `results/reproduce-quick/` (quick steps) and `results/reproduce/` (full steps), \
+             not committed; figures in `docs/figures/`."
         );
-        if self.quick {
+        let modes = self.modes.borrow();
+        let (quick, full): (Vec<_>, Vec<_>) = modes.iter().partition(|(_, q)| *q);
+        let names = |v: &[&(&str, bool)]| v.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ");
+        if !full.is_empty() {
             let _ = writeln!(
                 s,
-                "- **Quick mode**: P0 at 32×32 for 60 systems, PA at 200×25 for 40, PB at \
-                 12×12×12 for 20, the Figs 2–3 specimen at 40×20, crack pictures at the same \
-                 reduced sizes. Counts and times are therefore far below the paper's; only \
-                 ratios and trends are comparable. Table 1 uses the paper's sizes (meshing \
-                 is cheap). Run `cargo xtask reproduce` for the full sizes (hours)."
+                "- **Full mode** ({}): the paper's sizes; P0 and PA run to failure, PB for \
+                 its first 100 systems as in the paper.",
+                names(&full)
             );
-        } else {
+        }
+        if !quick.is_empty() {
             let _ = writeln!(
                 s,
-                "- **Full mode**: the paper's sizes; P0 and PA run to failure, PB for its \
-                 first 100 systems as in the paper."
+                "- **Quick mode** ({}): P0 at 32×32 for 60 systems, PA at 200×25 for 40, PB \
+                 at 12×12×12 for 20, the Figs 2–3 specimen at 40×20, crack pictures at the \
+                 same reduced sizes. Counts and times are therefore far below the paper's; \
+                 only ratios and trends are comparable. Table 1 always uses the paper's \
+                 sizes (meshing is cheap). Run `cargo xtask reproduce` for the full sizes \
+                 (hours).",
+                names(&quick)
             );
         }
         let _ = writeln!(
@@ -508,12 +541,12 @@ impl Repro {
              E_b = 1, inertia factor 0.74 (2D) / 0.34 (3D) calibrated to ν ≈ 0.2, \
              ε_cr = 1e-3, θ_cr = 1e-2 (`crack config --problem p0`). The sequence of broken \
              bonds, hence every iteration count after the first system, depends on them.\n\
-             3. **ξ.** Our IC(ξ) drops |L_ij| < ξ‖A(j:n,j)‖₁ (MATLAB `ichol` 'ict'). The \
-             paper's ξ = 1e-8 is a threshold of another, unstated scaling; the same ξ does not \
-             give the same factor. Compare preconditioners by nnz(L)/nnz(K), not by ξ. Every \
-             iterative run after Table 2 uses the fastest ξ of our sweep (`--xi` in its \
-             command), as the paper uses its optimum 1e-8; the crate default 1e-3 is much \
-             weaker (a few hundred iterations per system on P0).\n\
+             3. **ξ.** Our IC(ξ) factors the unit-diagonal scaling D^(-1/2) K D^(-1/2) and \
+             drops |L̃_ij| < ξ‖Ã(j:n,j)‖₁ there (MATLAB `ichol` 'ict' on the scaled matrix). \
+             The paper's ξ = 1e-8 is a threshold of another, unstated scaling; the same ξ \
+             does not give the same factor. Compare preconditioners by nnz(L)/nnz(K), not by \
+             ξ. Every iterative run after Table 2 uses the fastest ξ of our sweep (`--xi` in \
+             its command), as the paper uses its optimum 1e-8.\n\
              4. **Hardware and code.** 2009 hardware and code (probably MATLAB) against Rust \
              on one core of this machine. Absolute times cannot be compared; ratios between \
              solvers on the same machine can.\n"
@@ -586,7 +619,7 @@ impl Repro {
         let mut best: Option<(f64, &'static str, f64)> = None;
         for xi in XI_SWEEP {
             let mut extra = vec!["--xi", xi];
-            extra.extend_from_slice(self.sizes.p0);
+            extra.extend_from_slice(self.sizes.get().p0);
             let r = self.run(
                 &["--problem", "p0"],
                 "pcg",
@@ -638,7 +671,7 @@ impl Repro {
                     } else {
                         "–".into()
                     },
-                    if self.quick {
+                    if self.quick.get() {
                         "In quick mode the runs are short (60 systems of a 32×32 lattice) and \
                          the factor is built once, so where the optimum falls is only indicative; \
                          the full run to failure is the comparable one."
@@ -678,7 +711,15 @@ impl Repro {
         ];
         let results: Vec<RunResult> = solvers
             .iter()
-            .map(|solver| self.run(&["--problem", "p0"], solver, self.sizes.p0, "p0", solver))
+            .map(|solver| {
+                self.run(
+                    &["--problem", "p0"],
+                    solver,
+                    self.sizes.get().p0,
+                    "p0",
+                    solver,
+                )
+            })
             .collect();
         s.push_str(&solver_table(&results));
         let pcg = results.iter().find(|r| r.row.solver == "pcg" && r.ok());
@@ -752,16 +793,16 @@ impl Repro {
         );
         let cfg = ["--config", NOTCHED];
         let mut fine = vec!["--algorithm", "monotonic", "--increment", FINE_INCREMENT];
-        fine.extend_from_slice(self.sizes.notched);
+        fine.extend_from_slice(self.sizes.get().notched);
         let mut coarse = vec!["--algorithm", "monotonic", "--increment", COARSE_INCREMENT];
-        coarse.extend_from_slice(self.sizes.notched);
+        coarse.extend_from_slice(self.sizes.get().notched);
         let runs = [
             (
                 "elastic prediction",
                 self.run(
                     &cfg,
                     "direct-update",
-                    self.sizes.notched,
+                    self.sizes.get().notched,
                     "fig2-3",
                     "elastic",
                 ),
@@ -874,9 +915,9 @@ impl Repro {
             )
         };
         let sizes = if problem == "pa" {
-            self.sizes.pa
+            self.sizes.get().pa
         } else {
-            self.sizes.pb
+            self.sizes.get().pb
         };
         let upper = problem.to_uppercase();
         let mut s = format!("## {table}: {upper}, PCG against SRKS with explicit updates\n\n");
@@ -884,7 +925,7 @@ impl Repro {
             s,
             "{upper} ({}), IC(ξ) with the ξ of Table 2, tolerance 1e-8. SRKS-explicit for δ from 1e-4 to 1e-12; \
              `direct-update` as the exact reference. Ratios are PCG/solver.\n",
-            if self.quick {
+            if self.quick.get() {
                 if problem == "pa" {
                     "quick mode: 200×25 cells, 40 systems"
                 } else {
@@ -1038,7 +1079,7 @@ impl Repro {
              PCG's first-system count and the cost of one iteration against one \
              preconditioner application differ; the broken-bond sequence is ours \
              (differences 1–2); times are of this machine (difference 4).{}",
-            if self.quick {
+            if self.quick.get() {
                 " In quick mode the lattice is far smaller and the run far shorter than the \
                  paper's, so the first-system count, the Ritz vectors kept and the ratios are \
                  smaller; the trend over δ is what to compare."
@@ -1063,9 +1104,9 @@ impl Repro {
         );
         let mut pictures = Vec::new();
         for (p, (extra, solver)) in [
-            ("p0", self.sizes.crack_p0),
-            ("pa", self.sizes.crack_pa),
-            ("pb", self.sizes.crack_pb),
+            ("p0", self.sizes.get().crack_p0),
+            ("pa", self.sizes.get().crack_pa),
+            ("pb", self.sizes.get().crack_pb),
         ] {
             let r = self.run(&["--problem", p], solver, extra, "cracks", p);
             let _ = writeln!(

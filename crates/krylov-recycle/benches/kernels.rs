@@ -1,14 +1,19 @@
-//! Per-iteration kernels of the sequence solvers on a matrix the size of the paper's
-//! problem A (240 000 dofs): SpMV, the IC(ξ) forward + backward solve, and the SRKS
-//! projector `z ← z − C (CᵀKC)⁻¹ (CᵀK z)` (two dense `r × n` products, `r` = 14 and 38),
-//! at 1 and 2 threads where the kernel is parallel.
+//! Per-iteration kernels of the sequence solvers: SpMV, the IC(ξ) forward + backward
+//! solve, and the SRKS projector `z ← z − C (CᵀKC)⁻¹ (CᵀK z)` (two dense `r × n`
+//! products, `r` = 14 and 38, also timed apart), at 1 and 2 threads where the kernel is
+//! parallel.
 //!
-//! The matrix is synthetic: a 2D triangular lattice of 3-dof nodes (283 × 283 nodes,
-//! 240 267 rows), each node coupled to its 6 neighbours by a 3×3 block, made SPD by
-//! diagonal dominance: about 21 nonzeros per row, as in the beam lattice of the paper.
+//! Two sizes of a synthetic 2D triangular lattice of 3-dof nodes, each node coupled to
+//! its 6 neighbours by a 3×3 block and made SPD by diagonal dominance (about 21 nonzeros
+//! per row, as in the beam lattice of the paper):
 //!
-//! Besides criterion's own report (throughput in decimal GB/s), the bench prints a table
-//! of effective bandwidth counting the bytes each kernel must move at least:
+//! * `PA`: 283 × 283 nodes, 240 267 rows (the paper's problem A); its working sets
+//!   (60–150 MB) fit in this host's 300 MiB L3 when the neighbours leave room, so its
+//!   figures mix cache and DRAM. Criterion times this size.
+//! * `DRAM`: 1000 × 1000 nodes, 3 million rows, working sets of 0.8–2 GB: every
+//!   repetition streams from memory. The bandwidth targets are judged at this size.
+//!
+//! The table printed at the end counts the bytes each kernel must move at least:
 //!
 //! * SpMV: 12 B per nonzero (value + `u32` column), 8 B per row of `row_ptr`, `x` read
 //!   once (8 B/row, a lower bound) and `y` written (8 B/row);
@@ -17,8 +22,11 @@
 //!   pass (16 B/row per pass);
 //! * projector: `CᵀK` and `C` (`2·r·n·8` B) plus `z` read twice and written once;
 //!
-//! to compare with the machine's STREAM triad (14.8 GB/s on 1 thread, 28.6 GB/s on 2).
-//! Run with `cargo bench -p krylov-recycle --bench kernels`.
+//! and divides by STREAM's triad measured in the same process, alternated with the
+//! kernel repetition by repetition (the host is shared and its bandwidth drifts by tens
+//! of per cent within minutes), and also by the 14.8 / 28.6 GB/s quoted for the machine.
+//! Run with `cargo bench -p krylov-recycle --bench kernels` (`-- none` skips criterion
+//! and prints the table only).
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
