@@ -334,9 +334,11 @@ fn resume_after_sigkill_continues_the_same_crack_path() {
 /// (before that was handled it kept no vector at all on lattices of this size).
 #[test]
 fn srks_recycles_after_a_long_first_solve() {
-    let config = small_p0(40, 3);
+    let config = small_p0(40, 2);
     let mut options = RunOptions::new("srks-explicit".parse().unwrap(), tmp("long.h5"));
-    options.xi = Some(1e-3);
+    // A weak preconditioner: the (scaled) IC(ξ) factor of a 40×40 lattice at ξ = 1e-3
+    // converges in ~30 iterations, too few to lose orthogonality.
+    options.xi = Some(1e-1);
     let s = run(&config, &options).unwrap();
     assert!(s.first_system_iterations > 150, "{s:?}");
     assert!(s.ritz_vectors > 0, "{s:?}");

@@ -230,7 +230,7 @@ fn finish(
 }
 
 /// `Σ_j c_j²` over the column counts of a supernodal analysis.
-fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> Result<f64, String> {
+pub(crate) fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> Result<f64, String> {
     let faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(s) = symbolic.raw() else {
         return Err("faer returned a simplicial analysis".into());
     };

@@ -389,7 +389,9 @@ impl SequenceSolver {
         let mut corrected = false;
         let fresh = match (self.updatable.as_mut(), change) {
             (Some(c), Some(changes))
-                if c.n() == k.nrows && self.systems > 0 && !refactor_is_cheaper(c, changes) =>
+                if c.n() == k.nrows
+                    && self.systems > 0
+                    && !refactor_is_cheaper(c, changes, &self.params) =>
             {
                 let t = Instant::now();
                 let mut failed = false;
@@ -794,19 +796,28 @@ fn residual(exec: &Exec, k: &CsrMatrix, f: &[f64], u: &[f64], t: &mut [f64]) {
     }
 }
 
-/// Whether absorbing `changes` one by one is expected to take longer than the last
-/// numeric factorisation: each block costs about the mean of the updates absorbed so
-/// far (before any, 1/64 of a factorisation, the ratio measured on a 240k-dof lattice).
-/// A fragment pinned in one step brings one block per dof (tens of thousands when half
-/// a specimen is cut free), where a single refactorisation is far cheaper.
-fn refactor_is_cheaper(c: &UpdatableCholesky, changes: &[SymBlock]) -> bool {
+/// Whether absorbing `changes` one by one is expected to take longer than a numeric
+/// factorisation. A fragment pinned in one step brings one block per dof (tens of
+/// thousands when half a specimen is cut free), where a single refactorisation is far
+/// cheaper.
+///
+/// The estimate uses counts only, never measured times, so the decision (and with it
+/// every bit of the results) does not depend on the machine's load: a factorisation costs
+/// `Σ c² / F` seconds, an update `16 B` per entry of L it rewrites (read and written) at
+/// the bandwidth `B` (`F`, `B`: the [`AutoParams`](crate::AutoParams) constants), with
+/// the entries counted over the updates absorbed so far; before any, an update is taken
+/// as 1/64 of a factorisation (the ratio measured on a 240k-dof lattice).
+fn refactor_is_cheaper(c: &UpdatableCholesky, changes: &[SymBlock], p: &Params) -> bool {
     let st = c.stats();
-    let per_update = if st.updates_since_refactor > 0 {
-        st.update_seconds_since_refactor / st.updates_since_refactor as f64
+    let factor_s = st.factor_flops / p.auto.factor_rate;
+    let per_update_s = if st.updates_since_refactor > 0 {
+        16.0 * st.update_entries_since_refactor as f64
+            / st.updates_since_refactor as f64
+            / p.auto.bandwidth
     } else {
-        st.numeric_seconds / 64.0
+        factor_s / 64.0
     };
-    changes.len() as f64 * per_update > st.numeric_seconds
+    changes.len() as f64 * per_update_s > factor_s
 }
 
 fn updown_error(e: UpdownError) -> SolveError {

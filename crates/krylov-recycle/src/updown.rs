@@ -254,6 +254,11 @@ pub struct UpdownStats {
     pub backward_subtrees: usize,
     /// Seconds spent in updates since the last (re)factorisation.
     pub update_seconds_since_refactor: f64,
+    /// Entries of L rewritten by the updates since the last (re)factorisation.
+    pub update_entries_since_refactor: usize,
+    /// Multiply-adds of the numeric factorisation, `Σ c²` over the columns of L (`c` =
+    /// the column's entries), from the symbolic analysis.
+    pub factor_flops: f64,
     /// Supernodes visited by the forward pass of the last sparse solve
     /// ([`UpdatableCholesky::solve_sparse`], [`UpdatableCholesky::solve_change_in_place`]).
     pub last_sparse_supernodes: usize,
@@ -489,9 +494,12 @@ impl UpdatableCholesky {
         let nnz_l = (0..sym.n_supernodes())
             .map(|s| solve::entries(sym, s))
             .sum();
+        let factor_flops =
+            crate::ordering::factor_flops(&self.symbolic).expect("the analysis is supernodal");
         self.stats = UpdownStats {
             n,
             nnz_l,
+            factor_flops,
             supernodes: sym.n_supernodes(),
             ordering: self.ordering_used,
             backward_subtrees: self.work.backward_subtrees(),
@@ -677,6 +685,7 @@ impl UpdatableCholesky {
         st.last_update_entries = sweep.1;
         st.last_update_split_blocks = sweep.2;
         st.update_seconds_since_refactor += dt;
+        st.update_entries_since_refactor += sweep.1;
         Ok(forward)
     }
 
