@@ -17,7 +17,7 @@
 //! | step | paper | what runs |
 //! |---|---|---|
 //! | `table1` | Table 1 | `crack mesh` of P0, PA, PB at the paper's sizes |
-//! | `table2` | Table 2, Fig 6 | PCG on P0 for seven IC(ξ) thresholds |
+//! | `table2` | Table 2, Fig 6 | PCG on P0 for eight IC(ξ) thresholds |
 //! | `p0` | Figs 6–7, §3.2–3.3 | the six solvers on P0 |
 //! | `fig2-3` | Figs 2–3 | elastic prediction vs monotonic loading (fine and coarse) |
 //! | `pa` | Table 3, Figs 8–9 | PCG, SRKS-explicit for a δ sweep, direct-update on PA |
@@ -50,8 +50,10 @@ use crate::{Row, json_num, parse_row, root};
 const STEPS: [&str; 7] = ["table1", "table2", "p0", "fig2-3", "pa", "pb", "cracks"];
 
 /// IC(ξ) thresholds of the Table 2 sweep (our ξ: MATLAB `ichol` 'ict' drop tolerance).
-const XI_SWEEP: [&str; 9] = [
-    "1e-1", "3e-2", "1e-2", "3e-3", "1e-3", "3e-4", "1e-4", "3e-5", "1e-5",
+/// (1e-1 is left out: on the scaled matrix it needs a shift and 525 000 iterations on P0,
+/// 7 minutes, for a point far from the optimum.)
+const XI_SWEEP: [&str; 8] = [
+    "3e-2", "1e-2", "3e-3", "1e-3", "3e-4", "1e-4", "3e-5", "1e-5",
 ];
 
 /// ξ of the later steps when `table2` does not run (its usual optimum on P0).
@@ -606,7 +608,7 @@ impl Repro {
         let mut s = String::from("## Table 2: IC(ξ) preconditioner on P0 (PCG)\n\n");
         let _ = writeln!(
             s,
-            "PCG on P0 ({}) for nine thresholds ξ. nnz(L) counts the stored entries of the IC \
+            "PCG on P0 ({}) for eight thresholds ξ. nnz(L) counts the stored entries of the IC \
              factor, nnz(K) those of the free-dof stiffness (both triangles), as the paper's \
              \"ICP size/K size\". IC time is the time spent building the factor (on K⁰, \
              then reused along the sequence, as in the paper's §3.1).\n",
