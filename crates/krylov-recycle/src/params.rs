@@ -183,11 +183,12 @@ pub struct Params {
     pub tol: f64,
     /// Iteration limit per system. Default `10_000`.
     pub max_iter: usize,
-    /// IC(ξ) drop threshold: an off-diagonal `L_ij` is dropped when
-    /// `|L_ij| < ξ·‖A(j:n, j)‖₁` (MATLAB `ichol` type `'ict'`, no scaling); `ξ = 0` keeps
-    /// everything and gives the exact Cholesky factor. Default `1e-3` (about
-    /// `nnz(L) ≈ nnz(K)` on lattice / Laplacian matrices, the paper's optimum; the
-    /// paper's own "ξ = 1e-8" uses an undocumented scaling). See [`crate::ic`].
+    /// IC(ξ) drop threshold: an off-diagonal `L̃_ij` of the factor of the unit-diagonal
+    /// scaling `Ã = D^{-1/2} K D^{-1/2}` is dropped when `|L̃_ij| < ξ·‖Ã(j:n, j)‖₁`
+    /// (MATLAB `ichol` type `'ict'` on `Ã`); `ξ = 0` keeps everything and gives the
+    /// exact Cholesky factor. Default `1e-3`: `nnz(L) = 0.93 nnz(K)` and 57 PCG
+    /// iterations on the paper's P0, near its optimum (0.90, 45 iterations); the paper's
+    /// own "ξ = 1e-8" uses an undocumented scaling. See [`crate::ic`].
     pub xi: f64,
     /// Optional cap on the number of off-diagonal entries kept per column of L (the
     /// largest in magnitude are kept). Default `None`.

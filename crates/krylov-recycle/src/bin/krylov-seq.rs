@@ -87,8 +87,9 @@ struct SolveArgs {
     /// Stopping tolerance on the residual (paper: 1e-8) [default: Params::default(), 1e-8].
     #[arg(long)]
     tol: Option<f64>,
-    /// IC(xi) drop threshold, |L_ij| < xi·‖A(j:n,j)‖₁ is dropped [default: Params::default(),
-    /// 1e-3; see krylov_recycle::ic for why not the paper's 1e-8].
+    /// IC(xi) drop threshold, applied to the unit-diagonal scaling of K: |L_ij| <
+    /// xi·‖A(j:n,j)‖₁ is dropped there [default: Params::default(), 1e-3; see
+    /// krylov_recycle::ic for why not the paper's 1e-8].
     #[arg(long)]
     xi: Option<f64>,
     /// Ritz-value convergence threshold delta of SRKS (paper's generic value 1e-7)
