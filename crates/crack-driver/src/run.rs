@@ -36,10 +36,11 @@ use crate::results::{FinalState, MeshData, ResultWriter, RunMeta, StepRecord};
 
 const STOPPED_MAX_STEPS: &str = "stopped: max-steps";
 
-/// IC(ξ) threshold of `crack` runs. The library default (1e-3) suits generic Laplacians;
-/// beam lattices need a denser factor: on P0 ξ = 1e-5 gives nnz(L) ≈ 2·nnz(K) and 146
-/// first-system iterations, against 1600 at 1e-3 and 1390 at 1e-4.
-pub const DEFAULT_XI: f64 = 1e-5;
+/// IC(ξ) threshold of `crack` runs: the library default. On the scaled matrix it gives
+/// nnz(L) = 0.93·nnz(K) and 57 first-system iterations on P0, the paper's optimum (0.90,
+/// 45); P0 to failure with PCG takes 23.7 s, within 5 % of the fastest ξ of
+/// `docs/results.md`'s Table 2.
+pub const DEFAULT_XI: f64 = 1e-3;
 
 /// The solver of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
