@@ -156,9 +156,6 @@ struct Repro {
     crack: PathBuf,
     /// Mode of the step being run (set before each step).
     quick: Cell<bool>,
-    sizes: Cell<&'static Sizes>,
-    /// Result files of the step being run, relative to the root.
-    out: Cell<&'static str>,
     /// The steps run in quick and in full mode, for the header.
     modes: std::cell::RefCell<Vec<(&'static str, bool)>>,
     /// IC threshold of every iterative run after Table 2: its fastest ξ, as the paper
@@ -203,8 +200,6 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
     let r = Repro {
         crack: crate::build_crack()?,
         quick: Cell::new(quick),
-        sizes: Cell::new(&QUICK),
-        out: Cell::new(""),
         modes: Default::default(),
         xi: Cell::new(DEFAULT_XI),
     };
@@ -224,12 +219,6 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
         }
         let step_quick = quick && !full.iter().any(|s| s == step);
         r.quick.set(step_quick);
-        r.sizes.set(if step_quick { &QUICK } else { &FULL });
-        r.out.set(if step_quick {
-            "results/reproduce-quick"
-        } else {
-            "results/reproduce"
-        });
         r.modes.borrow_mut().push((step, step_quick));
         eprintln!(
             "xtask: === {step} ({}) ===",
@@ -266,6 +255,20 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
 }
 
 impl Repro {
+    /// Problem sizes of the step being run.
+    fn sizes(&self) -> &'static Sizes {
+        if self.quick.get() { &QUICK } else { &FULL }
+    }
+
+    /// Result files of the step being run, relative to the root.
+    fn out(&self) -> &'static str {
+        if self.quick.get() {
+            "results/reproduce-quick"
+        } else {
+            "results/reproduce"
+        }
+    }
+
     /// Runs `crack ARGS` from the root; the command is printed before it runs.
     fn crack(&self, args: &[String]) -> Invocation {
         let words: Vec<String> = args.iter().map(|a| shell_word(a)).collect();
@@ -306,7 +309,7 @@ impl Repro {
         sub: &str,
         name: &str,
     ) -> RunResult {
-        let dir = format!("{}/{sub}", self.out.get());
+        let dir = format!("{}/{sub}", self.out());
         let _ = std::fs::create_dir_all(root().join(&dir));
         let h5 = format!("{dir}/{name}.h5");
         let _ = std::fs::remove_file(root().join(&h5));
@@ -340,7 +343,7 @@ impl Repro {
         if files.is_empty() {
             return Err("no result file to plot".into());
         }
-        let out = format!("{}/plots/{dir}", self.out.get());
+        let out = format!("{}/plots/{dir}", self.out());
         let mut args: Vec<String> = vec!["plot".into(), "--in".into()];
         args.extend(files.iter().map(|s| s.to_string()));
         args.extend(["--out".into(), out.clone()]);
@@ -621,7 +624,7 @@ impl Repro {
         let mut best: Option<(f64, &'static str, f64)> = None;
         for xi in XI_SWEEP {
             let mut extra = vec!["--xi", xi];
-            extra.extend_from_slice(self.sizes.get().p0);
+            extra.extend_from_slice(self.sizes().p0);
             let r = self.run(
                 &["--problem", "p0"],
                 "pcg",
@@ -713,15 +716,7 @@ impl Repro {
         ];
         let results: Vec<RunResult> = solvers
             .iter()
-            .map(|solver| {
-                self.run(
-                    &["--problem", "p0"],
-                    solver,
-                    self.sizes.get().p0,
-                    "p0",
-                    solver,
-                )
-            })
+            .map(|solver| self.run(&["--problem", "p0"], solver, self.sizes().p0, "p0", solver))
             .collect();
         s.push_str(&solver_table(&results));
         let pcg = results.iter().find(|r| r.row.solver == "pcg" && r.ok());
@@ -795,16 +790,16 @@ impl Repro {
         );
         let cfg = ["--config", NOTCHED];
         let mut fine = vec!["--algorithm", "monotonic", "--increment", FINE_INCREMENT];
-        fine.extend_from_slice(self.sizes.get().notched);
+        fine.extend_from_slice(self.sizes().notched);
         let mut coarse = vec!["--algorithm", "monotonic", "--increment", COARSE_INCREMENT];
-        coarse.extend_from_slice(self.sizes.get().notched);
+        coarse.extend_from_slice(self.sizes().notched);
         let runs = [
             (
                 "elastic prediction",
                 self.run(
                     &cfg,
                     "direct-update",
-                    self.sizes.get().notched,
+                    self.sizes().notched,
                     "fig2-3",
                     "elastic",
                 ),
@@ -917,9 +912,9 @@ impl Repro {
             )
         };
         let sizes = if problem == "pa" {
-            self.sizes.get().pa
+            self.sizes().pa
         } else {
-            self.sizes.get().pb
+            self.sizes().pb
         };
         let upper = problem.to_uppercase();
         let mut s = format!("## {table}: {upper}, PCG against SRKS with explicit updates\n\n");
@@ -1106,9 +1101,9 @@ impl Repro {
         );
         let mut pictures = Vec::new();
         for (p, (extra, solver)) in [
-            ("p0", self.sizes.get().crack_p0),
-            ("pa", self.sizes.get().crack_pa),
-            ("pb", self.sizes.get().crack_pb),
+            ("p0", self.sizes().crack_p0),
+            ("pa", self.sizes().crack_pa),
+            ("pb", self.sizes().crack_pb),
         ] {
             let r = self.run(&["--problem", p], solver, extra, "cracks", p);
             let _ = writeln!(

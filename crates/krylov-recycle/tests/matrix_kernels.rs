@@ -168,23 +168,19 @@ fn ic_xi_zero_is_exact_cholesky() {
 
 #[test]
 fn ic_drops_and_caps() {
+    let ic = |a: &CsrMatrix, xi| {
+        IncompleteCholesky::new(
+            a,
+            &IcParams {
+                xi,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
     let a = laplace2d(30, 30);
-    let exact = IncompleteCholesky::new(
-        &a,
-        &IcParams {
-            xi: 0.0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let ict = IncompleteCholesky::new(
-        &a,
-        &IcParams {
-            xi: 1e-2,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let exact = ic(&a, 0.0);
+    let ict = ic(&a, 1e-2);
     let capped = IncompleteCholesky::new(
         &a,
         &IcParams {
@@ -200,14 +196,7 @@ fn ic_drops_and_caps() {
     // L̃ = D^{-1/2} L: every kept off-diagonal satisfies |L̃_ij| ≥ ξ‖Ã(j:n,j)‖₁.
     let a = scaled(&laplace2d(30, 30), |i| 10f64.powi(i as i32 % 7 - 3));
     let d = a.diagonal();
-    let ict = IncompleteCholesky::new(
-        &a,
-        &IcParams {
-            xi: 1e-2,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let ict = ic(&a, 1e-2);
     let lt = to_dense(&ict.to_lower_csr());
     let mut kept = 0;
     for j in 0..a.nrows {
