@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 mod reproduce;
+mod run_cache;
 
 /// The default side-by-side set: the paper's PCG and SRKS variants, the direct reference
 /// and our updated factor. GIRKS (with its full re-orthogonalisation, several times slower

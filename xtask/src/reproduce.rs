@@ -39,12 +39,14 @@
 //! the last line of the error, and the other steps still run, so one broken solver costs
 //! one row rather than the whole file.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
+use crate::run_cache::{Planned, RunCache, execute, run_all};
 use crate::{Row, json_num, parse_row, root};
 
 const STEPS: [&str; 7] = ["table1", "table2", "p0", "fig2-3", "pa", "pb", "cracks"];
@@ -56,8 +58,11 @@ const XI_SWEEP: [&str; 8] = [
     "3e-2", "1e-2", "3e-3", "1e-3", "3e-4", "1e-4", "3e-5", "1e-5",
 ];
 
-/// ξ of the later steps when `table2` does not run (its usual optimum on P0).
-const DEFAULT_XI: &str = "1e-3";
+/// ξ of every iterative run after Table 2: the library's default, whose factor on P0 has
+/// nnz(L)/nnz(K) = 0.93, where the paper puts its optimum (0.90). Fixed rather than taken
+/// from the fastest run of the sweep, whose rank among near-equal times is noise, so that
+/// what runs does not depend on earlier timings.
+const XI: &str = "1e-3";
 
 /// Ritz selection thresholds δ of the Figs 8 and 10 sweeps.
 const DELTA_SWEEP: [&str; 7] = ["1e-4", "1e-5", "1e-6", "1e-7", "1e-8", "1e-10", "1e-12"];
@@ -78,6 +83,10 @@ struct Sizes {
     p0: &'static [&'static str],
     pa: &'static [&'static str],
     pb: &'static [&'static str],
+    /// Extra arguments of the δ sweeps of PA and PB when they are shorter than the
+    /// comparison runs (`None`: the sweep runs are the comparison runs), and their δs.
+    sweep: Option<&'static [&'static str]>,
+    deltas: &'static [&'static str],
     /// Extra arguments of the Figs 2–3 runs on the notched specimen.
     notched: &'static [&'static str],
     /// Extra arguments and solver of the crack-picture runs (to failure).
@@ -90,6 +99,8 @@ const QUICK: Sizes = Sizes {
     p0: &["--cells", "32,32", "--max-steps", "60"],
     pa: &["--cells", "200,25", "--max-steps", "40"],
     pb: &["--cells", "12,12,12", "--max-steps", "20"],
+    sweep: None,
+    deltas: &DELTA_SWEEP,
     notched: &["--cells", "40,20"],
     crack_p0: (&["--cells", "32,32"], "direct-update"),
     crack_pa: (&["--cells", "200,25"], "direct-update"),
@@ -103,6 +114,10 @@ const FULL: Sizes = Sizes {
     p0: &[],
     pa: &[],
     pb: &["--max-steps", "100"],
+    // One SRKS-explicit run of PA to failure takes ≈ 30 min; the sweep takes the first
+    // 20 systems, and the comparison uses the paper's best δ.
+    sweep: Some(&["--max-steps", "20"]),
+    deltas: &["1e-4", "1e-5", "1e-6", "1e-8", "1e-10", "1e-12"],
     notched: &[],
     crack_p0: (&[], "direct-update"),
     crack_pa: (&[], "direct-update"),
@@ -158,20 +173,47 @@ struct Repro {
     quick: Cell<bool>,
     /// The steps run in quick and in full mode, for the header.
     modes: std::cell::RefCell<Vec<(&'static str, bool)>>,
-    /// IC threshold of every iterative run after Table 2: its fastest ξ, as the paper
-    /// fixes ξ = 1e-8 from its Table 2.
-    xi: Cell<&'static str>,
+    /// Kept summaries of earlier runs, and why they may not be used.
+    cache: RunCache,
+    cache_note: String,
+    /// `Some` during the planning pass of `--jobs N`: the runs still to do.
+    plan: RefCell<Option<Vec<Planned>>>,
+    /// Outcomes of the runs the pool did, by result file, until the report takes them.
+    done: RefCell<HashMap<String, Result<String, String>>>,
+    stats: RefCell<Stats>,
+}
+
+/// What the report says about where its runs came from.
+#[derive(Default)]
+struct Stats {
+    /// Runs done by this invocation (in the pool or one at a time).
+    ran: usize,
+    /// Runs whose kept summary was reused.
+    reused: usize,
+    /// Sum of the wall times of all successful runs, reused ones included.
+    wall_s: f64,
 }
 
 /// Parses the options, builds `crack`, runs the selected steps and writes the report.
 pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
     let mut quick = false;
+    let mut fresh = false;
+    let mut jobs = 1usize;
     let mut only: Option<Vec<String>> = None;
     let mut full: Vec<String> = Vec::new();
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--quick" => quick = true,
+            "--fresh" => fresh = true,
+            "--jobs" => {
+                let v = it.next().ok_or("--jobs needs a value")?;
+                jobs = v
+                    .parse()
+                    .ok()
+                    .filter(|&n| n >= 1)
+                    .ok_or(format!("--jobs: `{v}` is not a whole number ≥ 1"))?;
+            }
             flag @ ("--only" | "--full") => {
                 let v = it.next().ok_or(format!("{flag} needs a value"))?;
                 let steps: Vec<String> = v.split(',').map(String::from).collect();
@@ -197,11 +239,16 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
         .trim_end()
         .to_string();
     let start = Instant::now();
+    let (cache, cache_note) = RunCache::new(fresh);
     let r = Repro {
         crack: crate::build_crack()?,
         quick: Cell::new(quick),
         modes: Default::default(),
-        xi: Cell::new(DEFAULT_XI),
+        cache,
+        cache_note,
+        plan: RefCell::new(None),
+        done: Default::default(),
+        stats: Default::default(),
     };
     for dir in [
         "results/reproduce-quick",
@@ -211,13 +258,31 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
         let d = root().join(dir);
         std::fs::create_dir_all(&d).map_err(|e| format!("{}: {e}", d.display()))?;
     }
+    if !r.cache_note.is_empty() {
+        eprintln!("xtask: {}", r.cache_note);
+    }
+    let steps: Vec<(&str, bool)> = STEPS
+        .iter()
+        .filter(|step| only.as_ref().is_none_or(|o| o.iter().any(|s| s == *step)))
+        .map(|&step| (step, quick && !full.iter().any(|s| s == step)))
+        .collect();
+    if jobs > 1 {
+        // Planning pass: every step issues its commands, nothing runs, and the runs without
+        // a kept summary are collected; the pool then does them `jobs` at a time and the
+        // report pass below finds them all done.
+        *r.plan.borrow_mut() = Some(Vec::new());
+        for &(step, step_quick) in &steps {
+            r.quick.set(step_quick);
+            let _ = r.step(step);
+        }
+        let planned = r.plan.borrow_mut().take().unwrap_or_default();
+        eprintln!("xtask: {} runs to do, {jobs} at a time", planned.len());
+        let outcomes = run_all(&r.crack, &r.cache, &planned, jobs);
+        r.done.borrow_mut().extend(outcomes);
+    }
     let mut body = String::new();
     let mut timings = Vec::new();
-    for step in STEPS {
-        if only.as_ref().is_some_and(|o| !o.iter().any(|s| s == step)) {
-            continue;
-        }
-        let step_quick = quick && !full.iter().any(|s| s == step);
+    for &(step, step_quick) in &steps {
         r.quick.set(step_quick);
         r.modes.borrow_mut().push((step, step_quick));
         eprintln!(
@@ -225,15 +290,7 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
             if step_quick { "quick" } else { "full" }
         );
         let t = Instant::now();
-        let section = match step {
-            "table1" => r.table1(),
-            "table2" => r.table2(),
-            "p0" => r.p0_solvers(),
-            "fig2-3" => r.fig2_3(),
-            "pa" => r.large("pa"),
-            "pb" => r.large("pb"),
-            _ => r.cracks(),
-        };
+        let section = r.step(step);
         timings.push((step, t.elapsed().as_secs_f64()));
         body.push_str(&section);
         body.push('\n');
@@ -241,7 +298,7 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
     let total = start.elapsed().as_secs_f64();
     let report = format!(
         "{}{}",
-        r.header(&command, total, &timings, only.is_some()),
+        r.header(&command, total, &timings, only.is_some(), jobs),
         body
     );
     let path = root().join("docs/results.md");
@@ -255,6 +312,19 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
 }
 
 impl Repro {
+    /// The section of `docs/results.md` of one step.
+    fn step(&self, step: &str) -> String {
+        match step {
+            "table1" => self.table1(),
+            "table2" => self.table2(),
+            "p0" => self.p0_solvers(),
+            "fig2-3" => self.fig2_3(),
+            "pa" => self.large("pa"),
+            "pb" => self.large("pb"),
+            _ => self.cracks(),
+        }
+    }
+
     /// Problem sizes of the step being run.
     fn sizes(&self) -> &'static Sizes {
         if self.quick.get() { &QUICK } else { &FULL }
@@ -269,34 +339,21 @@ impl Repro {
         }
     }
 
-    /// Runs `crack ARGS` from the root; the command is printed before it runs.
+    /// Runs `crack ARGS` from the root; the command is printed before it runs. In the
+    /// planning pass nothing runs and the invocation fails as `planned`.
     fn crack(&self, args: &[String]) -> Invocation {
-        let words: Vec<String> = args.iter().map(|a| shell_word(a)).collect();
-        let cmd = format!("crack {}", words.join(" "));
-        eprintln!("$ {cmd}");
-        let output = Command::new(&self.crack)
-            .args(args)
-            .current_dir(root())
-            .output();
-        let (json, error) = match output {
-            Ok(o) if o.status.success() => {
-                let stdout = String::from_utf8_lossy(&o.stdout);
-                let line = stdout.lines().last().unwrap_or("").to_string();
-                (line, None)
-            }
-            Ok(o) => {
-                let stderr = String::from_utf8_lossy(&o.stderr);
-                let last = stderr.lines().rev().find(|l| !l.trim().is_empty());
-                (
-                    String::new(),
-                    Some(last.unwrap_or("no message").trim().to_string()),
-                )
-            }
-            Err(e) => (String::new(), Some(format!("cannot run crack: {e}"))),
-        };
-        if let Some(e) = &error {
-            eprintln!("xtask:   FAILED: {e}");
+        let cmd = command_line(args);
+        if self.plan.borrow().is_some() {
+            return planned(cmd);
         }
+        eprintln!("$ {cmd}");
+        let (json, error) = match execute(&self.crack, args) {
+            Ok(json) => (json, None),
+            Err(e) => {
+                eprintln!("xtask:   FAILED: {e}");
+                (String::new(), Some(e))
+            }
+        };
         Invocation { cmd, json, error }
     }
 
@@ -312,16 +369,67 @@ impl Repro {
         let dir = format!("{}/{sub}", self.out());
         let _ = std::fs::create_dir_all(root().join(&dir));
         let h5 = format!("{dir}/{name}.h5");
-        let _ = std::fs::remove_file(root().join(&h5));
         let mut args: Vec<String> = vec!["run".into()];
         args.extend(problem.iter().map(|s| s.to_string()));
         args.extend(["--solver".into(), solver.into()]);
         if !solver.starts_with("direct") && !extra.contains(&"--xi") {
-            args.extend(["--xi".into(), self.xi.get().into()]);
+            args.extend(["--xi".into(), XI.into()]);
         }
         args.extend(extra.iter().map(|s| s.to_string()));
         args.extend(["--json".into(), "--out".into(), h5.clone()]);
-        let inv = self.crack(&args);
+        let cmd = command_line(&args);
+        let ran = self.done.borrow_mut().remove(&h5);
+        let inv = if let Some(outcome) = ran {
+            eprintln!("$ {cmd}  (ran in this invocation's pool)");
+            self.stats.borrow_mut().ran += 1;
+            match outcome {
+                Ok(json) => Invocation {
+                    cmd,
+                    json,
+                    error: None,
+                },
+                Err(e) => Invocation {
+                    cmd,
+                    json: String::new(),
+                    error: Some(e),
+                },
+            }
+        } else if let Some(json) = self.cache.lookup(&h5, &cmd) {
+            if self.plan.borrow().is_none() {
+                eprintln!("$ {cmd}  (reused: {h5}.run)");
+                self.stats.borrow_mut().reused += 1;
+            }
+            Invocation {
+                cmd,
+                json,
+                error: None,
+            }
+        } else if let Some(plan) = self.plan.borrow_mut().as_mut() {
+            plan.push(Planned {
+                cmd: cmd.clone(),
+                args,
+                h5: h5.clone(),
+            });
+            let inv = planned(cmd);
+            return RunResult {
+                row: inv.row(solver),
+                inv,
+                h5,
+            };
+        } else {
+            let _ = std::fs::remove_file(root().join(&h5));
+            let inv = self.crack(&args);
+            if inv.error.is_none()
+                && let Err(e) = self.cache.store(&h5, &inv.cmd, &inv.json)
+            {
+                eprintln!("xtask:   cannot keep the run summary: {e}");
+            }
+            self.stats.borrow_mut().ran += 1;
+            inv
+        };
+        if inv.error.is_none() {
+            self.stats.borrow_mut().wall_s += json_num(&inv.json, "wall_s");
+        }
         let row = inv.row(solver);
         if inv.error.is_none() {
             eprintln!(
@@ -361,11 +469,11 @@ impl Repro {
         Ok(inv.cmd)
     }
 
-    /// `crack plot-sweep` of the successful runs of a δ sweep, with the PCG run as the
-    /// reference line, drawn to `docs/figures/FILE`. Returns the command, or why it failed.
+    /// `crack plot-sweep` of the successful runs of a δ sweep, with the PCG run (if any)
+    /// as the reference line, drawn to `docs/figures/FILE`. Returns the command, or why it failed.
     fn plot_sweep(
         &self,
-        pcg: &RunResult,
+        pcg: Option<&RunResult>,
         sweep: &[(&str, RunResult)],
         title: &str,
         file: &str,
@@ -388,7 +496,7 @@ impl Repro {
             "--time".into(),
             list(&|r| format!("{:.2}", r.row.wall_s)),
         ];
-        if pcg.ok() {
+        if let Some(pcg) = pcg.filter(|p| p.ok()) {
             args.extend([
                 "--pcg-iterations".into(),
                 int(pcg.row.total_iterations),
@@ -426,6 +534,7 @@ impl Repro {
         total_s: f64,
         timings: &[(&str, f64)],
         partial: bool,
+        jobs: usize,
     ) -> String {
         let mut s = String::new();
         let sh = |prog: &str, args: &[&str]| -> String {
@@ -502,9 +611,34 @@ impl Repro {
         let _ = writeln!(
             s,
             "- Code: git {}{dirty}; `{}`. `crack` below is `target/release/crack`, run from the \
-             workspace root, one run at a time, one thread each (`--threads 1`, the default).",
+             workspace root, one thread each (`--threads 1`, the default), {}.",
             sh("git", &["rev-parse", "--short", "HEAD"]),
-            sh("target/release/crack", &["--version"])
+            sh("target/release/crack", &["--version"]),
+            if jobs > 1 {
+                format!(
+                    "{jobs} runs at a time (`--jobs {jobs}`), so each run shares the memory \
+                     bandwidth and the last-level cache with another; solvers compared in one \
+                     table ran under the same sharing, but their absolute times are higher \
+                     than alone"
+                )
+            } else {
+                "one run at a time".into()
+            }
+        );
+        let st = self.stats.borrow();
+        let _ = writeln!(
+            s,
+            "- Runs: {} done by this command, {} reused from an earlier one with the same code \
+             (the summary kept beside each result file, `NAME.h5.run`; its times are those of \
+             the original run). The runs' own wall times add up to {:.1} min.{}",
+            st.ran,
+            st.reused,
+            st.wall_s / 60.0,
+            if self.cache_note.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", self.cache_note)
+            }
         );
         let _ = writeln!(
             s,
@@ -550,8 +684,8 @@ impl Repro {
              drops |L̃_ij| < ξ‖Ã(j:n,j)‖₁ there (MATLAB `ichol` 'ict' on the scaled matrix). \
              The paper's ξ = 1e-8 is a threshold of another, unstated scaling; the same ξ \
              does not give the same factor. Compare preconditioners by nnz(L)/nnz(K), not by \
-             ξ. Every iterative run after Table 2 uses the fastest ξ of our sweep (`--xi` in \
-             its command), as the paper uses its optimum 1e-8.\n\
+             ξ. Every iterative run after Table 2 uses ξ = 1e-3 (`--xi` in its command), \
+             whose nnz(L)/nnz(K) on P0 is 0.93, as the paper uses its optimum 1e-8 (0.90).\n\
              4. **Hardware and code.** 2009 hardware and code (probably MATLAB) against Rust \
              on one core of this machine. Absolute times cannot be compared; ratios between \
              solvers on the same machine can.\n"
@@ -663,14 +797,16 @@ impl Repro {
         );
         match best {
             Some((t, xi, q)) => {
-                self.xi.set(xi);
                 let _ = writeln!(
                     s,
                     "**Finding.** The paper's optimum is where the factor is about as large as K \
                      (ξ = 1e-8, nnz(L)/nnz(K) = 0.90): a smaller ξ cuts iterations but the \
                      factorisation costs more than it saves. Our fastest run is ξ = {xi} \
-                     ({t:.2} s, nnz(L)/nnz(K) = {}); as the paper does with its optimum, every \
-                     later iterative run uses it (`--xi {xi}`). {}",
+                     ({t:.2} s, nnz(L)/nnz(K) = {}). Every later iterative run uses ξ = {XI} \
+                     (`--xi {XI}`), the library's default, whose factor has nnz(L)/nnz(K) = 0.93 \
+                     on P0, where the paper puts its optimum; it is fixed rather than taken \
+                     from this table so that what runs never depends on which of near-equal \
+                     times came out lowest. {}",
                     if q.is_finite() {
                         format!("{q:.2}")
                     } else {
@@ -701,7 +837,7 @@ impl Repro {
         let mut s = String::from("## Figs 6–7 and §3.2–3.3: the solvers on P0\n\n");
         let _ = writeln!(
             s,
-            "P0 ({}), IC(ξ) with the ξ of Table 2, δ = 1e-7, tolerance 1e-8. Ratios are PCG/solver (above 1: the \
+            "P0 ({}), IC(ξ = {XI}), δ = 1e-7, tolerance 1e-8. Ratios are PCG/solver (above 1: the \
              solver needs fewer iterations or less time). Recycled vectors: Ritz vectors kept \
              for SRKS, search directions of system 0 for GIRKS.\n",
             self.mode_note("64×64, to failure")
@@ -920,8 +1056,8 @@ impl Repro {
         let mut s = format!("## {table}: {upper}, PCG against SRKS with explicit updates\n\n");
         let _ = writeln!(
             s,
-            "{upper} ({}), IC(ξ) with the ξ of Table 2, tolerance 1e-8. SRKS-explicit for δ from 1e-4 to 1e-12; \
-             `direct-update` as the exact reference. Ratios are PCG/solver.\n",
+            "{upper} ({}), IC(ξ = {XI}), tolerance 1e-8. SRKS-explicit for δ from 1e-4 to 1e-12 \
+             ({}); `direct-update` as the exact reference. Ratios are PCG/solver.\n",
             if self.quick.get() {
                 if problem == "pa" {
                     "quick mode: 200×25 cells, 40 systems"
@@ -932,32 +1068,49 @@ impl Repro {
                 "800×100 cells, to failure"
             } else {
                 "40×40×40 cells, first 100 systems"
+            },
+            if self.sizes().sweep.is_some() {
+                "the comparison at the paper's best δ, the sweep on a prefix of the sequence"
+            } else {
+                "the comparison at the fastest δ"
             }
         );
         let pb = ["--problem", problem];
         let pcg = self.run(&pb, "pcg", sizes, problem, "pcg");
         let direct = self.run(&pb, "direct-update", sizes, problem, "direct-update");
-        let sweep: Vec<(&str, RunResult)> = DELTA_SWEEP
+        let srks = |delta: &str, extra: &[&str], name: String| -> RunResult {
+            let mut args = vec!["--delta", delta];
+            args.extend_from_slice(extra);
+            self.run(&pb, "srks-explicit", &args, problem, &name)
+        };
+        let prefix = self.sizes().sweep;
+        let main = prefix.map(|_| {
+            srks(
+                paper.delta,
+                sizes,
+                format!("srks-explicit-delta-{}", paper.delta),
+            )
+        });
+        let sweep: Vec<(&str, RunResult)> = self
+            .sizes()
+            .deltas
             .iter()
             .map(|d| {
-                let mut extra = vec!["--delta", d];
-                extra.extend_from_slice(sizes);
-                (
-                    *d,
-                    self.run(
-                        &pb,
-                        "srks-explicit",
-                        &extra,
-                        problem,
-                        &format!("srks-explicit-delta-{d}"),
-                    ),
-                )
+                let r = match prefix {
+                    Some(extra) => srks(d, extra, format!("srks-explicit-prefix-delta-{d}")),
+                    None => srks(d, sizes, format!("srks-explicit-delta-{d}")),
+                };
+                (*d, r)
             })
             .collect();
-        let best = sweep
-            .iter()
-            .filter(|(_, r)| r.ok())
-            .min_by(|a, b| a.1.row.wall_s.total_cmp(&b.1.row.wall_s));
+        let best = match &main {
+            Some(m) => Some((paper.delta, m)),
+            None => sweep
+                .iter()
+                .filter(|(_, r)| r.ok())
+                .min_by(|a, b| a.1.row.wall_s.total_cmp(&b.1.row.wall_s))
+                .map(|(d, r)| (*d, r)),
+        };
 
         // The paper's best-result table, ours beside it.
         let _ = writeln!(s, "### Best results (as the paper's {})\n", &table[..7]);
@@ -1011,17 +1164,11 @@ impl Repro {
             s.push_str(ZERO_RITZ);
         }
 
-        // All runs of this problem.
-        let _ = writeln!(
-            s,
-            "### Every run (δ sweep: Fig {})\n",
-            if problem == "pa" { 8 } else { 10 }
-        );
+        let best_h5 = best.filter(|(_, b)| b.ok()).map(|(_, b)| b.h5.clone());
+        let pcg_h5 = pcg.ok().then(|| pcg.h5.clone());
+        let fig = if problem == "pa" { 8 } else { 10 };
         let sweep_png = format!("{figs}_delta_sweep.png");
-        let sweep_plot = self.plot_sweep(&pcg, &sweep, &upper, &sweep_png);
-        let mut all: Vec<RunResult> = vec![pcg, direct];
-        all.extend(sweep.into_iter().map(|(_, r)| r));
-        s.push_str(&solver_table_with(&all, |r| {
+        let label = |r: &RunResult| {
             if r.row.solver == "srks-explicit" {
                 r.h5.rsplit("delta-")
                     .next()
@@ -1030,27 +1177,43 @@ impl Repro {
             } else {
                 r.row.solver.clone()
             }
-        }));
-        figure(
-            &mut s,
-            sweep_plot,
-            &sweep_png,
-            &format!(
-                "Fig {}: Ritz vectors kept, total iterations and wall time of SRKS-explicit \
-                 against the Ritz threshold δ (the δ rows of the table above); dashed: PCG",
-                if problem == "pa" { 8 } else { 10 }
-            ),
+        };
+        let caption = format!(
+            "Fig {fig}: Ritz vectors kept, total iterations and wall time of SRKS-explicit \
+             against the Ritz threshold δ (the δ rows of the table above)"
         );
+        match (prefix, main) {
+            (Some(extra), Some(main)) => {
+                s.push_str("### Every run\n\n");
+                s.push_str(&solver_table_with(&[pcg, direct, main], label));
+                let _ = writeln!(
+                    s,
+                    "\n### δ sweep (Fig {fig}), SRKS-explicit on the first systems only \
+                     (`{}`)\n\nOne run to the end per δ would take as long as the comparison \
+                     run above; the sweep shows the trend over δ on a prefix of the same \
+                     sequence.\n",
+                    extra.join(" ")
+                );
+                let sweep_plot = self.plot_sweep(None, &sweep, &upper, &sweep_png);
+                let runs: Vec<RunResult> = sweep.into_iter().map(|(_, r)| r).collect();
+                s.push_str(&solver_table_with(&runs, label));
+                figure(&mut s, sweep_plot, &sweep_png, &caption);
+            }
+            _ => {
+                let _ = writeln!(s, "### Every run (δ sweep: Fig {fig})\n");
+                let sweep_plot = self.plot_sweep(Some(&pcg), &sweep, &upper, &sweep_png);
+                let mut all: Vec<RunResult> = vec![pcg, direct];
+                all.extend(sweep.into_iter().map(|(_, r)| r));
+                s.push_str(&solver_table_with(&all, label));
+                figure(
+                    &mut s,
+                    sweep_plot,
+                    &sweep_png,
+                    &format!("{caption}; dashed: PCG"),
+                );
+            }
+        }
 
-        let best_h5 = all
-            .iter()
-            .filter(|r| r.ok() && r.row.solver == "srks-explicit")
-            .min_by(|a, b| a.row.wall_s.total_cmp(&b.row.wall_s))
-            .map(|r| r.h5.clone());
-        let pcg_h5 = all
-            .iter()
-            .find(|r| r.ok() && r.row.solver == "pcg")
-            .map(|r| r.h5.clone());
         let files: Vec<&str> = pcg_h5
             .iter()
             .chain(best_h5.iter())
@@ -1062,7 +1225,7 @@ impl Repro {
             self.plot(&files, figs, &[("iterations.png", &name)]),
             &name,
             &format!(
-                "{}: iterations per system, PCG against the fastest SRKS-explicit",
+                "{}: iterations per system, PCG against SRKS-explicit of the table above",
                 if problem == "pa" {
                     "Fig 9"
                 } else {
@@ -1238,6 +1401,21 @@ fn cmd_cell(inv: &Invocation) -> String {
     match &inv.error {
         None => inv.cmd.clone(),
         Some(e) => format!("{}` failed: `{e}", inv.cmd),
+    }
+}
+
+/// `crack ARGS` as shown in the report, each word quoted as the shell needs it.
+fn command_line(args: &[String]) -> String {
+    let words: Vec<String> = args.iter().map(|a| shell_word(a)).collect();
+    format!("crack {}", words.join(" "))
+}
+
+/// The stand-in result of a command during the planning pass.
+fn planned(cmd: String) -> Invocation {
+    Invocation {
+        cmd,
+        json: String::new(),
+        error: Some("planned".into()),
     }
 }
 

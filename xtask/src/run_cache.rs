@@ -1,0 +1,153 @@
+//! Finished `crack run` invocations kept beside their result files, so that `reproduce`
+//! can be stopped and resumed, and its runs spread over several cores.
+//!
+//! A run that succeeded leaves `NAME.h5.run` beside `NAME.h5`: the command, the code key
+//! and the one-line JSON summary `crack run --json` printed. A later `reproduce` that
+//! would issue the same command with the same code key takes the JSON from there instead
+//! of running again; the times in it are those of the original run. The code key is the
+//! git tree of `crates/`, `data/` and `Cargo.lock`, so any change to what the `crack`
+//! binary computes makes every kept run stale. With uncommitted changes under those paths
+//! there is no key: nothing is reused and nothing is kept.
+//!
+//! The summary is written to a temporary file and renamed, so a killed run leaves either
+//! no summary or a whole one, never a summary of a result file that was not finished.
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::root;
+
+/// The kept-summary store of one `reproduce` invocation.
+pub(crate) struct RunCache {
+    /// Code key, or `None` when runs can be neither reused nor kept (a dirty tree, no git).
+    key: Option<String>,
+    /// False with `--fresh`: runs are kept but not reused.
+    reuse: bool,
+}
+
+impl RunCache {
+    /// The store for the code as checked out; `fresh` disables reuse (runs are still kept).
+    pub(crate) fn new(fresh: bool) -> (RunCache, String) {
+        let git = |args: &[&str]| -> Option<String> {
+            Command::new("git")
+                .args(args)
+                .current_dir(root())
+                .output()
+                .ok()
+                .filter(|o| o.status.success())
+                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        };
+        let paths = ["crates", "data", "Cargo.lock"];
+        let mut status = vec!["status", "--porcelain", "--"];
+        status.extend(paths);
+        let tree = paths
+            .iter()
+            .map(|p| git(&["rev-parse", &format!("HEAD:{p}")]))
+            .collect::<Option<Vec<_>>>()
+            .map(|v| v.join("+"));
+        let (key, why) = match (git(&status), tree) {
+            (Some(s), Some(t)) if s.is_empty() => (Some(t), String::new()),
+            (Some(_), Some(_)) => (
+                None,
+                "uncommitted changes under crates/, data/ or Cargo.lock: no run is reused or kept"
+                    .into(),
+            ),
+            _ => (None, "not a git checkout: no run is reused or kept".into()),
+        };
+        let note = if fresh && key.is_some() {
+            "--fresh: every run is repeated".into()
+        } else {
+            why
+        };
+        (RunCache { key, reuse: !fresh }, note)
+    }
+
+    /// The JSON summary of an earlier run of `cmd` writing `h5`, if it may be reused.
+    pub(crate) fn lookup(&self, h5: &str, cmd: &str) -> Option<String> {
+        let key = self.key.as_ref().filter(|_| self.reuse)?;
+        let text = std::fs::read_to_string(root().join(summary_path(h5))).ok()?;
+        let mut lines = text.lines();
+        let (kept_cmd, kept_key, json) = (lines.next()?, lines.next()?, lines.next()?);
+        let whole = kept_cmd == cmd && kept_key == key && root().join(h5).is_file();
+        whole.then(|| json.to_string())
+    }
+
+    /// Keeps the summary of a successful run (not when there is no code key).
+    pub(crate) fn store(&self, h5: &str, cmd: &str, json: &str) -> Result<(), String> {
+        let Some(key) = &self.key else {
+            return Ok(());
+        };
+        let path = root().join(summary_path(h5));
+        let tmp = path.with_extension("run.tmp");
+        std::fs::write(&tmp, format!("{cmd}\n{key}\n{json}\n"))
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+}
+
+fn summary_path(h5: &str) -> String {
+    format!("{h5}.run")
+}
+
+/// Runs `crack ARGS` from the workspace root: its last stdout line, or the last line of
+/// its error output when it fails.
+pub(crate) fn execute(crack: &Path, args: &[String]) -> Result<String, String> {
+    match Command::new(crack).args(args).current_dir(root()).output() {
+        Ok(o) if o.status.success() => {
+            let stdout = String::from_utf8_lossy(&o.stdout);
+            Ok(stdout.lines().last().unwrap_or("").to_string())
+        }
+        Ok(o) => {
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            let last = stderr.lines().rev().find(|l| !l.trim().is_empty());
+            Err(last.unwrap_or("no message").trim().to_string())
+        }
+        Err(e) => Err(format!("cannot run crack: {e}")),
+    }
+}
+
+/// One run that the first pass of a `--jobs N` reproduction found missing.
+pub(crate) struct Planned {
+    pub(crate) cmd: String,
+    pub(crate) args: Vec<String>,
+    pub(crate) h5: String,
+}
+
+/// Runs `planned` with `jobs` processes at a time, in order, keeping each success in
+/// `cache`. Returns every outcome (the JSON line or the error) by result file.
+pub(crate) fn run_all(
+    crack: &Path,
+    cache: &RunCache,
+    planned: &[Planned],
+    jobs: usize,
+) -> Vec<(String, Result<String, String>)> {
+    let next = AtomicUsize::new(0);
+    let outcomes = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(p) = planned.get(i) else { break };
+                    eprintln!("xtask: [{}/{}] $ {}", i + 1, planned.len(), p.cmd);
+                    let _ = std::fs::remove_file(root().join(&p.h5));
+                    let outcome = execute(crack, &p.args).and_then(|json| {
+                        cache.store(&p.h5, &p.cmd, &json)?;
+                        Ok(json)
+                    });
+                    match &outcome {
+                        Ok(_) => eprintln!("xtask: [{}/{}] done: {}", i + 1, planned.len(), p.h5),
+                        Err(e) => eprintln!("xtask: [{}/{}] FAILED: {e}", i + 1, planned.len()),
+                    }
+                    outcomes
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .push((p.h5.clone(), outcome));
+                }
+            });
+        }
+    });
+    outcomes.into_inner().unwrap_or_else(|p| p.into_inner())
+}
