@@ -1091,6 +1091,7 @@ impl Repro {
                 format!("srks-explicit-delta-{}", paper.delta),
             )
         });
+        let prefix_pcg = prefix.map(|extra| self.run(&pb, "pcg", extra, problem, "pcg-prefix"));
         let sweep: Vec<(&str, RunResult)> = self
             .sizes()
             .deltas
@@ -1182,8 +1183,8 @@ impl Repro {
             "Fig {fig}: Ritz vectors kept, total iterations and wall time of SRKS-explicit \
              against the Ritz threshold δ (the δ rows of the table above)"
         );
-        match (prefix, main) {
-            (Some(extra), Some(main)) => {
+        match (prefix, main, prefix_pcg) {
+            (Some(extra), Some(main), Some(prefix_pcg)) => {
                 s.push_str("### Every run\n\n");
                 s.push_str(&solver_table_with(&[pcg, direct, main], label));
                 let _ = writeln!(
@@ -1194,15 +1195,22 @@ impl Repro {
                      sequence.\n",
                     extra.join(" ")
                 );
-                let sweep_plot = self.plot_sweep(None, &sweep, &upper, &sweep_png);
-                let runs: Vec<RunResult> = sweep.into_iter().map(|(_, r)| r).collect();
+                let sweep_plot = self.plot_sweep(Some(&prefix_pcg), &sweep, &upper, &sweep_png);
+                let mut runs = vec![prefix_pcg];
+                runs.extend(sweep.into_iter().map(|(_, r)| r));
                 s.push_str(&solver_table_with(&runs, label));
-                figure(&mut s, sweep_plot, &sweep_png, &caption);
+                figure(
+                    &mut s,
+                    sweep_plot,
+                    &sweep_png,
+                    &format!("{caption}; dashed: PCG on the same systems"),
+                );
             }
-            _ => {
+            (_, main, _) => {
                 let _ = writeln!(s, "### Every run (δ sweep: Fig {fig})\n");
                 let sweep_plot = self.plot_sweep(Some(&pcg), &sweep, &upper, &sweep_png);
                 let mut all: Vec<RunResult> = vec![pcg, direct];
+                all.extend(main);
                 all.extend(sweep.into_iter().map(|(_, r)| r));
                 s.push_str(&solver_table_with(&all, label));
                 figure(
