@@ -6,7 +6,8 @@
 //! cargo xtask bench-p0 [options]   run P0 with the paper's solvers side by side
 //! cargo xtask bench-pa [options]   the same for PA
 //! cargo xtask bench-pb [options]   the same for PB (first 100 systems unless --full)
-//! cargo xtask reproduce [--quick]  the paper's tables and figures into docs/results.md
+//! cargo xtask reproduce [--quick] [--full STEPS] [--only STEPS] [--jobs N] [--fresh]
+//!                                  the paper's tables and figures into docs/results.md
 //!
 //! options: --solvers pcg,girks,srks-explicit,...  --max-steps N  --full  --seed S
 //!          --cells 32,32  --threads N  --xi X  --delta D

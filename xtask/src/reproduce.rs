@@ -1,5 +1,6 @@
-//! `cargo xtask reproduce [--quick] [--full STEPS] [--only STEPS]`: the paper's tables and figures,
-//! regenerated one step at a time into `docs/results.md` and `docs/figures/*.png`.
+//! `cargo xtask reproduce [--quick] [--full STEPS] [--only STEPS] [--jobs N] [--fresh]`: the
+//! paper's tables and figures, regenerated one step at a time into `docs/results.md` and
+//! `docs/figures/*.png`.
 //!
 //! Every number comes from one invocation of the release `crack` binary, run from the
 //! workspace root with relative paths, and the exact command stands beside the number it
@@ -11,8 +12,8 @@
 //! go to `results/reproduce/` (`results/reproduce-quick/` with `--quick`), which git
 //! ignores.
 //!
-//! Steps (`--only` takes a comma-separated subset; `docs/results.md` then holds only
-//! those sections):
+//! Steps (`--only` takes a comma-separated subset and remakes those sections of
+//! `docs/results.md`, keeping the others, each of which says what made it):
 //!
 //! | step | paper | what runs |
 //! |---|---|---|
@@ -28,6 +29,14 @@
 //! minutes on two cores; without it the runs have the paper's sizes and take hours.
 //! `--quick --full STEPS` runs the listed steps at the paper's sizes and the others
 //! quick (e.g. `--full table2,p0,fig2-3`: P0 to failure takes minutes, PA and PB hours).
+//!
+//! Each finished run keeps its summary beside its result file ([`crate::run_cache`]), and a
+//! later reproduction with the same code reuses it, so a stopped reproduction resumes
+//! where it stopped and a report can be rebuilt without rerunning; `--fresh` repeats
+//! every run. `--jobs N` first lets every step name its runs without running anything,
+//! then runs the missing ones N at a time (one core each), then writes the report from
+//! their summaries. No command depends on the outcome of another (ξ after Table 2 is
+//! fixed, not the sweep's fastest), so the planned runs are exactly those the report needs.
 //!
 //! # References
 //! S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace strategy
@@ -171,8 +180,6 @@ struct Repro {
     crack: PathBuf,
     /// Mode of the step being run (set before each step).
     quick: Cell<bool>,
-    /// The steps run in quick and in full mode, for the header.
-    modes: std::cell::RefCell<Vec<(&'static str, bool)>>,
     /// Kept summaries of earlier runs, and why they may not be used.
     cache: RunCache,
     cache_note: String,
@@ -181,6 +188,8 @@ struct Repro {
     /// Outcomes of the runs the pool did, by result file, until the report takes them.
     done: RefCell<HashMap<String, Result<String, String>>>,
     stats: RefCell<Stats>,
+    /// Runs at a time in the pool (`--jobs`).
+    jobs: usize,
 }
 
 /// What the report says about where its runs came from.
@@ -192,6 +201,8 @@ struct Stats {
     reused: usize,
     /// Sum of the wall times of all successful runs, reused ones included.
     wall_s: f64,
+    /// Most runs that were going at once when one of these ran.
+    jobs: usize,
 }
 
 /// Parses the options, builds `crack`, runs the selected steps and writes the report.
@@ -243,12 +254,12 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
     let r = Repro {
         crack: crate::build_crack()?,
         quick: Cell::new(quick),
-        modes: Default::default(),
         cache,
         cache_note,
         plan: RefCell::new(None),
         done: Default::default(),
         stats: Default::default(),
+        jobs,
     };
     for dir in [
         "results/reproduce-quick",
@@ -280,35 +291,108 @@ pub(crate) fn reproduce(args: &[String]) -> Result<(), String> {
         let outcomes = run_all(&r.crack, &r.cache, &planned, jobs);
         r.done.borrow_mut().extend(outcomes);
     }
-    let mut body = String::new();
-    let mut timings = Vec::new();
+    let path = root().join("docs/results.md");
+    let mut sections = parse_sections(&std::fs::read_to_string(&path).unwrap_or_default());
+    let rev = git_revision();
     for &(step, step_quick) in &steps {
         r.quick.set(step_quick);
-        r.modes.borrow_mut().push((step, step_quick));
         eprintln!(
             "xtask: === {step} ({}) ===",
             if step_quick { "quick" } else { "full" }
         );
+        *r.stats.borrow_mut() = Stats::default();
         let t = Instant::now();
-        let section = r.step(step);
-        timings.push((step, t.elapsed().as_secs_f64()));
-        body.push_str(&section);
-        body.push('\n');
+        let text = r.step(step);
+        let made = r.provenance(&command, &rev, step_quick, t.elapsed().as_secs_f64());
+        let text = match text.split_once("\n\n") {
+            Some((title, rest)) => format!("{title}\n\n{made}\n\n{rest}"),
+            None => format!("{text}\n{made}\n"),
+        };
+        sections.retain(|sec| sec.name != step);
+        sections.push(Section {
+            name: step.to_string(),
+            quick: step_quick,
+            text,
+        });
     }
-    let total = start.elapsed().as_secs_f64();
-    let report = format!(
-        "{}{}",
-        r.header(&command, total, &timings, only.is_some(), jobs),
-        body
-    );
-    let path = root().join("docs/results.md");
+    sections.sort_by_key(|sec| STEPS.iter().position(|s| *s == sec.name));
+    let mut report = r.header(&sections);
+    for sec in &sections {
+        let _ = writeln!(
+            report,
+            "{SECTION_MARK}{} {} -->\n{}",
+            sec.name,
+            if sec.quick { "quick" } else { "full" },
+            sec.text.trim_end()
+        );
+        report.push('\n');
+    }
     std::fs::write(&path, &report).map_err(|e| format!("{}: {e}", path.display()))?;
     eprintln!(
         "xtask: wrote {} and docs/figures/ in {:.1} min",
         path.display(),
-        total / 60.0
+        start.elapsed().as_secs_f64() / 60.0
     );
     Ok(())
+}
+
+/// Opens each step's section of `docs/results.md`: `<!-- step: NAME quick|full -->`.
+const SECTION_MARK: &str = "<!-- step: ";
+
+/// One step's part of `docs/results.md`.
+#[derive(Debug, PartialEq)]
+struct Section {
+    name: String,
+    quick: bool,
+    /// From its `## ` title to the next section, without the marker.
+    text: String,
+}
+
+/// The sections of an earlier `docs/results.md`, so that `--only` replaces its own and
+/// keeps the others (a file without markers has none to keep).
+fn parse_sections(report: &str) -> Vec<Section> {
+    report
+        .split(SECTION_MARK)
+        .skip(1)
+        .filter_map(|part| {
+            let (mark, text) = part.split_once(" -->\n")?;
+            let (name, mode) = mark.split_once(' ')?;
+            STEPS.contains(&name).then(|| Section {
+                name: name.to_string(),
+                quick: mode == "quick",
+                text: text.trim_end().to_string() + "\n",
+            })
+        })
+        .collect()
+}
+
+/// `git rev-parse --short HEAD`, marked when the code (not this command's output) has
+/// uncommitted changes.
+fn git_revision() -> String {
+    let git = |args: &[&str]| -> String {
+        Command::new("git")
+            .args(args)
+            .current_dir(root())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+            .unwrap_or_else(|| "?".into())
+    };
+    let status = git(&[
+        "status",
+        "--porcelain",
+        "--",
+        ".",
+        ":!docs/results.md",
+        ":!docs/figures",
+    ]);
+    let rev = git(&["rev-parse", "--short", "HEAD"]);
+    if status.is_empty() {
+        rev
+    } else {
+        format!("{rev} with uncommitted changes")
+    }
 }
 
 impl Repro {
@@ -381,7 +465,9 @@ impl Repro {
         let ran = self.done.borrow_mut().remove(&h5);
         let inv = if let Some(outcome) = ran {
             eprintln!("$ {cmd}  (ran in this invocation's pool)");
-            self.stats.borrow_mut().ran += 1;
+            let mut st = self.stats.borrow_mut();
+            st.ran += 1;
+            st.jobs = st.jobs.max(self.jobs);
             match outcome {
                 Ok(json) => Invocation {
                     cmd,
@@ -394,10 +480,12 @@ impl Repro {
                     error: Some(e),
                 },
             }
-        } else if let Some(json) = self.cache.lookup(&h5, &cmd) {
+        } else if let Some((json, jobs)) = self.cache.lookup(&h5, &cmd) {
             if self.plan.borrow().is_none() {
                 eprintln!("$ {cmd}  (reused: {h5}.run)");
-                self.stats.borrow_mut().reused += 1;
+                let mut st = self.stats.borrow_mut();
+                st.reused += 1;
+                st.jobs = st.jobs.max(jobs);
             }
             Invocation {
                 cmd,
@@ -420,11 +508,13 @@ impl Repro {
             let _ = std::fs::remove_file(root().join(&h5));
             let inv = self.crack(&args);
             if inv.error.is_none()
-                && let Err(e) = self.cache.store(&h5, &inv.cmd, &inv.json)
+                && let Err(e) = self.cache.store(&h5, &inv.cmd, &inv.json, 1)
             {
                 eprintln!("xtask:   cannot keep the run summary: {e}");
             }
-            self.stats.borrow_mut().ran += 1;
+            let mut st = self.stats.borrow_mut();
+            st.ran += 1;
+            st.jobs = st.jobs.max(1);
             inv
         };
         if inv.error.is_none() {
@@ -528,14 +618,44 @@ impl Repro {
         }
     }
 
-    fn header(
-        &self,
-        command: &str,
-        total_s: f64,
-        timings: &[(&str, f64)],
-        partial: bool,
-        jobs: usize,
-    ) -> String {
+    /// The line under a section's title: what made it, from which code, when.
+    fn provenance(&self, command: &str, rev: &str, quick: bool, seconds: f64) -> String {
+        let st = self.stats.borrow();
+        let date = Command::new("date")
+            .args(["-u", "+%Y-%m-%d %H:%M UTC"])
+            .output()
+            .ok()
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+            .unwrap_or_else(|| "?".into());
+        let runs = if st.ran + st.reused == 0 {
+            String::new()
+        } else {
+            format!(
+                "; {} `crack run`s done by this command and {} reused from an earlier one with \
+                 the same code (`NAME.h5.run` beside each result file holds its summary and \
+                 original times), {:.1} min of runs in all, {}",
+                st.ran,
+                st.reused,
+                st.wall_s / 60.0,
+                if st.jobs > 1 {
+                    format!(
+                        "up to {} at a time, one core each, so each run shared the memory \
+                         bandwidth and last-level cache with another: compare the solvers \
+                         of one table with each other, not their times with a run alone",
+                        st.jobs
+                    )
+                } else {
+                    "one at a time".into()
+                }
+            )
+        };
+        format!(
+            "*Made by `{command}` at git {rev} on {date}, {} mode, in {seconds:.0} s{runs}.*",
+            if quick { "quick" } else { "full" }
+        )
+    }
+
+    fn header(&self, sections: &[Section]) -> String {
         let mut s = String::new();
         let sh = |prog: &str, args: &[&str]| -> String {
             Command::new(prog)
@@ -565,42 +685,16 @@ impl Repro {
                     .and_then(|kb| kb.parse::<f64>().ok())
             })
             .map_or("?".into(), |kb| format!("{:.1}", kb / 1024.0 / 1024.0));
-        // The files this command writes do not count.
-        let status = sh(
-            "git",
-            &[
-                "status",
-                "--porcelain",
-                "--",
-                ".",
-                ":!docs/results.md",
-                ":!docs/figures",
-            ],
-        );
-        let dirty = if status.is_empty() {
-            ""
-        } else {
-            " with uncommitted changes"
-        };
         let _ = writeln!(
             s,
             "# Reproduction of Gavoille, Delaplace & Rey, EJCM 18 (2009) 647–667\n"
         );
         let _ = writeln!(
             s,
-            "Generated by `{command}` on {} in {:.1} min (per step: {}).{}\n",
-            sh("date", &["-u", "+%Y-%m-%d %H:%M UTC"]),
-            total_s / 60.0,
-            timings
-                .iter()
-                .map(|(n, t)| format!("{n} {t:.0} s"))
-                .collect::<Vec<_>>()
-                .join(", "),
-            if partial {
-                " Only the steps chosen with `--only` are in this file."
-            } else {
-                ""
-            }
+            "Written by `cargo xtask reproduce`. Each section says which command made it, \
+             from which code revision, when, and how its runs were scheduled; \
+             `cargo xtask reproduce --only STEPS` remakes those sections and keeps the \
+             others.\n"
         );
         let _ = writeln!(
             s,
@@ -610,35 +704,9 @@ impl Repro {
         );
         let _ = writeln!(
             s,
-            "- Code: git {}{dirty}; `{}`. `crack` below is `target/release/crack`, run from the \
-             workspace root, one thread each (`--threads 1`, the default), {}.",
-            sh("git", &["rev-parse", "--short", "HEAD"]),
-            sh("target/release/crack", &["--version"]),
-            if jobs > 1 {
-                format!(
-                    "{jobs} runs at a time (`--jobs {jobs}`), so each run shares the memory \
-                     bandwidth and the last-level cache with another; solvers compared in one \
-                     table ran under the same sharing, but their absolute times are higher \
-                     than alone"
-                )
-            } else {
-                "one run at a time".into()
-            }
-        );
-        let st = self.stats.borrow();
-        let _ = writeln!(
-            s,
-            "- Runs: {} done by this command, {} reused from an earlier one with the same code \
-             (the summary kept beside each result file, `NAME.h5.run`; its times are those of \
-             the original run). The runs' own wall times add up to {:.1} min.{}",
-            st.ran,
-            st.reused,
-            st.wall_s / 60.0,
-            if self.cache_note.is_empty() {
-                String::new()
-            } else {
-                format!(" ({})", self.cache_note)
-            }
+            "- `crack` below is `target/release/crack` (`{}`), run from the workspace root, \
+             one thread per run (`--threads 1`, the default).",
+            sh("target/release/crack", &["--version"])
         );
         let _ = writeln!(
             s,
@@ -646,14 +714,20 @@ impl Repro {
              `results/reproduce-quick/` (quick steps) and `results/reproduce/` (full steps), \
              not committed; figures in `docs/figures/`."
         );
-        let modes = self.modes.borrow();
-        let (quick, full): (Vec<_>, Vec<_>) = modes.iter().partition(|(_, q)| *q);
-        let names = |v: &[&(&str, bool)]| v.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ");
+        let (quick, full): (Vec<&Section>, Vec<&Section>) =
+            sections.iter().partition(|sec| sec.quick);
+        let names = |v: &[&Section]| {
+            v.iter()
+                .map(|sec| sec.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         if !full.is_empty() {
             let _ = writeln!(
                 s,
                 "- **Full mode** ({}): the paper's sizes; P0 and PA run to failure, PB for \
-                 its first 100 systems as in the paper.",
+                 its first 100 systems as in the paper; the δ sweeps of PA and PB on their \
+                 first 20 systems.",
                 names(&full)
             );
         }
@@ -921,14 +995,19 @@ impl Repro {
              (the crack path is solver-independent, a tested property), so each curve uses \
              another one only so that `crack plot`, which labels curves by solver, tells them \
              apart: **direct-update = elastic prediction**, **direct = monotonic, increment \
-             0.02**, **pcg = monotonic, increment 0.5** (increments in units of the first \
-             critical load factor).\n\n",
+             0.02**, **pcg = monotonic, increment 0.5**, **srks = monotonic, increment 0.5, \
+             one solve per increment** (increments in units of the first critical load \
+             factor). Our monotonic algorithm re-solves at the same load after bonds break \
+             until none breaks; the paper's steps 1–5 (§2.2.1) go on to the next, higher load \
+             after one solve, which `--no-equilibrate` does: the last run.\n\n",
         );
         let cfg = ["--config", NOTCHED];
         let mut fine = vec!["--algorithm", "monotonic", "--increment", FINE_INCREMENT];
         fine.extend_from_slice(self.sizes().notched);
         let mut coarse = vec!["--algorithm", "monotonic", "--increment", COARSE_INCREMENT];
         coarse.extend_from_slice(self.sizes().notched);
+        let mut literal = coarse.clone();
+        literal.push("--no-equilibrate");
         let runs = [
             (
                 "elastic prediction",
@@ -947,6 +1026,10 @@ impl Repro {
             (
                 "monotonic, increment 0.5",
                 self.run(&cfg, "pcg", &coarse, "fig2-3", "monotonic-coarse"),
+            ),
+            (
+                "monotonic, increment 0.5, one solve per increment (paper §2.2.1)",
+                self.run(&cfg, "srks", &literal, "fig2-3", "monotonic-coarse-paper"),
             ),
         ];
         s.push_str(
@@ -978,12 +1061,13 @@ impl Repro {
                 &[("force_displacement.png", "fig2_force_displacement.png")],
             ),
             "fig2_force_displacement.png",
-            "Fig 2: force–displacement (direct-update = elastic prediction, direct = monotonic 0.02, pcg = monotonic 0.5)",
+            "Fig 2: force–displacement (direct-update = elastic prediction, direct = monotonic 0.02, pcg = monotonic 0.5, srks = monotonic 0.5 with one solve per increment)",
         );
         for ((name, r), file) in runs.iter().zip([
             "fig3_crack_elastic.png",
             "fig3_crack_monotonic_fine.png",
             "fig3_crack_monotonic_coarse.png",
+            "fig3_crack_monotonic_coarse_paper.png",
         ]) {
             if r.ok() {
                 let dir = file.trim_end_matches(".png");
@@ -1480,6 +1564,29 @@ mod tests {
         assert_eq!(sig4(0.16798), "0.1680");
         assert_eq!(sig4(0.0086966), "0.008697");
         assert_eq!(sig4(f64::NAN), "–");
+    }
+
+    #[test]
+    fn a_report_splits_back_into_its_sections() {
+        let report = "# Title\n\nheader text\n\n<!-- step: table1 full -->\n## Table 1\n\n\
+                      rows\n\n<!-- step: pa quick -->\n## PA\n\nmore\n<!-- step: bogus full -->\nx\n";
+        let sections = parse_sections(report);
+        assert_eq!(
+            sections,
+            vec![
+                Section {
+                    name: "table1".into(),
+                    quick: false,
+                    text: "## Table 1\n\nrows\n".into()
+                },
+                Section {
+                    name: "pa".into(),
+                    quick: true,
+                    text: "## PA\n\nmore\n".into()
+                },
+            ]
+        );
+        assert!(parse_sections("# an old report without markers\n## Table 1\n").is_empty());
     }
 
     #[test]

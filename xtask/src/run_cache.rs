@@ -1,8 +1,9 @@
 //! Finished `crack run` invocations kept beside their result files, so that `reproduce`
 //! can be stopped and resumed, and its runs spread over several cores.
 //!
-//! A run that succeeded leaves `NAME.h5.run` beside `NAME.h5`: the command, the code key
-//! and the one-line JSON summary `crack run --json` printed. A later `reproduce` that
+//! A run that succeeded leaves `NAME.h5.run` beside `NAME.h5`: the command, the code key,
+//! the one-line JSON summary `crack run --json` printed, and how many runs were going at
+//! once when it ran (`jobs N`; its times are only comparable with that in mind). A later `reproduce` that
 //! would issue the same command with the same code key takes the JSON from there instead
 //! of running again; the times in it are those of the original run. The code key is the
 //! git tree of `crates/`, `data/` and `Cargo.lock`, so any change to what the `crack`
@@ -64,24 +65,27 @@ impl RunCache {
         (RunCache { key, reuse: !fresh }, note)
     }
 
-    /// The JSON summary of an earlier run of `cmd` writing `h5`, if it may be reused.
-    pub(crate) fn lookup(&self, h5: &str, cmd: &str) -> Option<String> {
+    /// The JSON summary of an earlier run of `cmd` writing `h5` and the number of runs
+    /// that were going at once, if it may be reused.
+    pub(crate) fn lookup(&self, h5: &str, cmd: &str) -> Option<(String, usize)> {
         let key = self.key.as_ref().filter(|_| self.reuse)?;
         let text = std::fs::read_to_string(root().join(summary_path(h5))).ok()?;
         let mut lines = text.lines();
         let (kept_cmd, kept_key, json) = (lines.next()?, lines.next()?, lines.next()?);
+        let jobs = lines.next()?.strip_prefix("jobs ")?.parse().ok()?;
         let whole = kept_cmd == cmd && kept_key == key && root().join(h5).is_file();
-        whole.then(|| json.to_string())
+        whole.then(|| (json.to_string(), jobs))
     }
 
-    /// Keeps the summary of a successful run (not when there is no code key).
-    pub(crate) fn store(&self, h5: &str, cmd: &str, json: &str) -> Result<(), String> {
+    /// Keeps the summary of a successful run made with `jobs` runs at once (not when there
+    /// is no code key).
+    pub(crate) fn store(&self, h5: &str, cmd: &str, json: &str, jobs: usize) -> Result<(), String> {
         let Some(key) = &self.key else {
             return Ok(());
         };
         let path = root().join(summary_path(h5));
         let tmp = path.with_extension("run.tmp");
-        std::fs::write(&tmp, format!("{cmd}\n{key}\n{json}\n"))
+        std::fs::write(&tmp, format!("{cmd}\n{key}\n{json}\njobs {jobs}\n"))
             .and_then(|()| std::fs::rename(&tmp, &path))
             .map_err(|e| format!("{}: {e}", path.display()))
     }
@@ -134,7 +138,7 @@ pub(crate) fn run_all(
                     eprintln!("xtask: [{}/{}] $ {}", i + 1, planned.len(), p.cmd);
                     let _ = std::fs::remove_file(root().join(&p.h5));
                     let outcome = execute(crack, &p.args).and_then(|json| {
-                        cache.store(&p.h5, &p.cmd, &json)?;
+                        cache.store(&p.h5, &p.cmd, &json, jobs)?;
                         Ok(json)
                     });
                     match &outcome {
@@ -150,4 +154,63 @@ pub(crate) fn run_all(
         }
     });
     outcomes.into_inner().unwrap_or_else(|p| p.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cache(key: Option<&str>, reuse: bool) -> RunCache {
+        RunCache {
+            key: key.map(String::from),
+            reuse,
+        }
+    }
+
+    #[test]
+    fn a_kept_run_is_reused_only_for_the_same_command_code_and_result_file() {
+        let dir = "target/xtask-run-cache-test";
+        std::fs::create_dir_all(root().join(dir)).unwrap();
+        let h5 = format!("{dir}/run.h5");
+        let _ = std::fs::remove_file(root().join(summary_path(&h5)));
+        std::fs::write(root().join(&h5), b"result").unwrap();
+        let json = r#"{"wall_s":1.5}"#;
+        let kept = cache(Some("tree-a"), true);
+        kept.store(&h5, "crack run --problem p0", json, 2).unwrap();
+
+        assert_eq!(
+            kept.lookup(&h5, "crack run --problem p0"),
+            Some((json.to_string(), 2))
+        );
+        assert_eq!(kept.lookup(&h5, "crack run --problem pa"), None);
+        assert_eq!(
+            cache(Some("tree-b"), true).lookup(&h5, "crack run --problem p0"),
+            None
+        );
+        assert_eq!(
+            cache(Some("tree-a"), false).lookup(&h5, "crack run --problem p0"),
+            None
+        );
+        assert_eq!(
+            cache(None, true).lookup(&h5, "crack run --problem p0"),
+            None
+        );
+
+        std::fs::remove_file(root().join(&h5)).unwrap();
+        assert_eq!(
+            kept.lookup(&h5, "crack run --problem p0"),
+            None,
+            "result file gone"
+        );
+    }
+
+    #[test]
+    fn without_a_code_key_nothing_is_kept() {
+        let dir = "target/xtask-run-cache-test";
+        std::fs::create_dir_all(root().join(dir)).unwrap();
+        let h5 = format!("{dir}/unkept.h5");
+        let _ = std::fs::remove_file(root().join(summary_path(&h5)));
+        cache(None, true).store(&h5, "crack run", "{}", 1).unwrap();
+        assert!(!root().join(summary_path(&h5)).exists());
+    }
 }

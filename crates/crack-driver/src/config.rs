@@ -172,6 +172,11 @@ pub struct LoadingConfig {
     pub force_drop: f64,
     /// Monotonic only: load-factor increment, in units of the first critical factor.
     pub increment: f64,
+    /// Monotonic only: after bonds break, solve again at the same load until none breaks
+    /// (true), or go on to the next increment after one solve, as the paper's algorithm
+    /// 2.2.1 does (false). Without it a coarse increment overshoots further, which is
+    /// what gives the paper's Fig 3 its unphysical second crack.
+    pub equilibrate: bool,
     /// Bonds whose facet centroid lies within this distance (in cell sizes h) of a
     /// loaded or supporting particle never break: it keeps the crack from starting
     /// under a point load or support.
@@ -185,6 +190,7 @@ impl Default for LoadingConfig {
             max_steps: 100_000,
             force_drop: 0.0,
             increment: 0.1,
+            equilibrate: true,
             protect_radius: 0.0,
         }
     }

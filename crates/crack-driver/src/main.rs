@@ -142,6 +142,10 @@ struct RunArgs {
     /// Monotonic load increment, in units of the first critical load factor.
     #[arg(long)]
     increment: Option<f64>,
+    /// Monotonic: after bonds break, go on to the next increment instead of solving
+    /// again at the same load (the paper's algorithm 2.2.1 as written).
+    #[arg(long)]
+    no_equilibrate: bool,
     /// IC(xi) drop threshold.
     #[arg(long)]
     xi: Option<f64>,
@@ -299,6 +303,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 max_steps,
                 force_drop,
                 increment,
+                no_equilibrate,
                 xi,
                 delta,
                 tol,
@@ -332,6 +337,9 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             }
             if let Some(i) = increment {
                 config.loading.increment = i;
+            }
+            if no_equilibrate {
+                config.loading.equilibrate = false;
             }
             config.validate()?;
             let solver: SolverChoice = solver.parse()?;

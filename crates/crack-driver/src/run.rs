@@ -8,9 +8,11 @@
 //! **Monotonic** (paper 2.2.1): the load factor grows by fixed increments (in units of
 //! the first critical factor). Because the problem is linear between breaks, the unit
 //! solution `u^el` of the current `K` gives every bond's critical factor at once: all
-//! bonds with λ ≤ current load break together, then the system is re-solved *at the same
-//! load* until no bond breaks, and only then is the load increased. An increment that
-//! breaks nothing needs no solve. Each solve is one system of the sequence.
+//! bonds with λ ≤ current load break together. By default the system is then re-solved
+//! *at the same load* until no bond breaks, and only then is the load increased; with
+//! `loading.equilibrate = false` (`--no-equilibrate`) the next solve is at the next
+//! increment, literally the paper's steps 1–5. An increment that breaks nothing needs no
+//! solve. Each solve is one system of the sequence.
 //!
 //! **Fragments.** When a break cuts a cluster off ([`crate::connectivity`]), each side is
 //! checked for rigid-body modes left free by its constraints. A free side carrying a
@@ -723,6 +725,9 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
                     .collect();
                 broken.sort_by(|&a, &b| factors[a].total_cmp(&factors[b]).then(a.cmp(&b)));
                 events.push((monotonic_level, broken));
+                if !config.loading.equilibrate {
+                    monotonic_level += inc;
+                }
             }
         }
         let mut failure = None;

@@ -141,6 +141,39 @@ fn monotonic_with_a_coarse_step_breaks_several_bonds_per_load() {
 }
 
 #[test]
+fn monotonic_without_equilibrium_raises_the_load_after_every_solve() {
+    let mut config = small_p0(12, 40);
+    config.loading.algorithm = Algorithm::Monotonic;
+    config.loading.increment = 0.5;
+    let breaking_loads = |config: &RunConfig, name: &str| -> Vec<f64> {
+        let out = tmp(name);
+        run_with(config, "direct", &out);
+        let (_, _, steps, _) = read_results(&out).unwrap();
+        steps
+            .iter()
+            .filter(|s| s.n_broken > 0)
+            .map(|s| s.load_factor)
+            .collect()
+    };
+    let equilibrated = breaking_loads(&config, "mono-eq.h5");
+    config.loading.equilibrate = false;
+    let paper = breaking_loads(&config, "mono-paper.h5");
+
+    // The default re-solves at a load until nothing breaks there: some load breaks
+    // bonds in more than one solve. The paper's algorithm never solves twice at a load.
+    assert!(
+        equilibrated.windows(2).any(|w| w[0] == w[1]),
+        "{equilibrated:?}"
+    );
+    assert!(
+        paper.windows(2).all(|w| w[1] > w[0]),
+        "load repeated: {paper:?}"
+    );
+    // Both start from the same first solve.
+    assert_eq!(paper[0].to_bits(), equilibrated[0].to_bits());
+}
+
+#[test]
 fn a_run_to_failure_stops_and_says_so() {
     let config = small_p0(8, 2000);
     let out = tmp("fail.h5");
