@@ -92,9 +92,9 @@ struct Sizes {
     p0: &'static [&'static str],
     pa: &'static [&'static str],
     pb: &'static [&'static str],
-    /// Extra arguments of the δ sweeps of PA and PB when they are shorter than the
-    /// comparison runs (`None`: the sweep runs are the comparison runs), and their δs.
-    sweep: Option<&'static [&'static str]>,
+    /// Extra arguments of the δ sweeps of PA and PB when they run on another lattice than
+    /// the comparison (`None`: the sweep runs are the comparison runs), and their δs.
+    sweep: Option<[&'static [&'static str]; 2]>,
     deltas: &'static [&'static str],
     /// Extra arguments of the Figs 2–3 runs on the notched specimen.
     notched: &'static [&'static str],
@@ -104,10 +104,14 @@ struct Sizes {
     crack_pb: (&'static [&'static str], &'static str),
 }
 
+/// The reduced PA and PB of quick mode (and of the full mode's δ sweeps).
+const REDUCED_PA: &[&str] = &["--cells", "200,25", "--max-steps", "40"];
+const REDUCED_PB: &[&str] = &["--cells", "12,12,12", "--max-steps", "20"];
+
 const QUICK: Sizes = Sizes {
     p0: &["--cells", "32,32", "--max-steps", "60"],
-    pa: &["--cells", "200,25", "--max-steps", "40"],
-    pb: &["--cells", "12,12,12", "--max-steps", "20"],
+    pa: REDUCED_PA,
+    pb: REDUCED_PB,
     sweep: None,
     deltas: &DELTA_SWEEP,
     notched: &["--cells", "40,20"],
@@ -123,10 +127,10 @@ const FULL: Sizes = Sizes {
     p0: &[],
     pa: &[],
     pb: &["--max-steps", "100"],
-    // One SRKS-explicit run of PA to failure takes ≈ 30 min; the sweep takes the first
-    // 20 systems, and the comparison uses the paper's best δ.
-    sweep: Some(&["--max-steps", "20"]),
-    deltas: &["1e-4", "1e-5", "1e-6", "1e-8", "1e-10", "1e-12"],
+    // A run of PA to failure takes 1–2 h per solver here; the comparison uses the paper's
+    // best δ, and the sweep runs on the reduced lattices of quick mode.
+    sweep: Some([REDUCED_PA, REDUCED_PB]),
+    deltas: &DELTA_SWEEP,
     notched: &[],
     crack_p0: (&[], "direct-update"),
     crack_pa: (&[], "direct-update"),
@@ -596,7 +600,7 @@ impl Repro {
         }
         args.extend([
             "--title".into(),
-            format!("{title}: δ sweep ({})", self.mode_note("paper sizes")),
+            title.to_string(),
             "--out".into(),
             format!("docs/figures/{file}"),
         ]);
@@ -726,8 +730,8 @@ impl Repro {
             let _ = writeln!(
                 s,
                 "- **Full mode** ({}): the paper's sizes; P0 and PA run to failure, PB for \
-                 its first 100 systems as in the paper; the δ sweeps of PA and PB on their \
-                 first 20 systems.",
+                 its first 100 systems as in the paper; the δ sweeps of PA and PB on the \
+                 reduced lattices of quick mode.",
                 names(&full)
             );
         }
@@ -1154,7 +1158,7 @@ impl Repro {
                 "40×40×40 cells, first 100 systems"
             },
             if self.sizes().sweep.is_some() {
-                "the comparison at the paper's best δ, the sweep on a prefix of the sequence"
+                "the comparison at the paper's best δ, the sweep on the reduced lattice"
             } else {
                 "the comparison at the fastest δ"
             }
@@ -1167,7 +1171,10 @@ impl Repro {
             args.extend_from_slice(extra);
             self.run(&pb, "srks-explicit", &args, problem, &name)
         };
-        let prefix = self.sizes().sweep;
+        let prefix = self
+            .sizes()
+            .sweep
+            .map(|[pa, pb]| if problem == "pa" { pa } else { pb });
         let main = prefix.map(|_| {
             srks(
                 paper.delta,
@@ -1175,14 +1182,14 @@ impl Repro {
                 format!("srks-explicit-delta-{}", paper.delta),
             )
         });
-        let prefix_pcg = prefix.map(|extra| self.run(&pb, "pcg", extra, problem, "pcg-prefix"));
+        let prefix_pcg = prefix.map(|extra| self.run(&pb, "pcg", extra, problem, "pcg-reduced"));
         let sweep: Vec<(&str, RunResult)> = self
             .sizes()
             .deltas
             .iter()
             .map(|d| {
                 let r = match prefix {
-                    Some(extra) => srks(d, extra, format!("srks-explicit-prefix-delta-{d}")),
+                    Some(extra) => srks(d, extra, format!("srks-explicit-reduced-delta-{d}")),
                     None => srks(d, sizes, format!("srks-explicit-delta-{d}")),
                 };
                 (*d, r)
@@ -1273,13 +1280,21 @@ impl Repro {
                 s.push_str(&solver_table_with(&[pcg, direct, main], label));
                 let _ = writeln!(
                     s,
-                    "\n### δ sweep (Fig {fig}), SRKS-explicit on the first systems only \
-                     (`{}`)\n\nOne run to the end per δ would take as long as the comparison \
-                     run above; the sweep shows the trend over δ on a prefix of the same \
-                     sequence.\n",
+                    "\n### δ sweep (Fig {fig}) on the reduced lattice of quick mode (`{}`)\n\n\
+                     One run per δ at the paper's size would take about as long as the \
+                     comparison above, an hour or more each; the sweep shows the trend over δ \
+                     on the reduced problem, with PCG on the same systems as the reference.\n",
                     extra.join(" ")
                 );
-                let sweep_plot = self.plot_sweep(Some(&prefix_pcg), &sweep, &upper, &sweep_png);
+                let sweep_plot = self.plot_sweep(
+                    Some(&prefix_pcg),
+                    &sweep,
+                    &format!(
+                        "{upper}: δ sweep on the reduced lattice ({})",
+                        extra.join(" ")
+                    ),
+                    &sweep_png,
+                );
                 let mut runs = vec![prefix_pcg];
                 runs.extend(sweep.into_iter().map(|(_, r)| r));
                 s.push_str(&solver_table_with(&runs, label));
@@ -1292,7 +1307,12 @@ impl Repro {
             }
             (_, main, _) => {
                 let _ = writeln!(s, "### Every run (δ sweep: Fig {fig})\n");
-                let sweep_plot = self.plot_sweep(Some(&pcg), &sweep, &upper, &sweep_png);
+                let sweep_plot = self.plot_sweep(
+                    Some(&pcg),
+                    &sweep,
+                    &format!("{upper}: δ sweep ({})", self.mode_note("paper sizes")),
+                    &sweep_png,
+                );
                 let mut all: Vec<RunResult> = vec![pcg, direct];
                 all.extend(main);
                 all.extend(sweep.into_iter().map(|(_, r)| r));
