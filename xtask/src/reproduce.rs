@@ -37,6 +37,10 @@
 //! then runs the missing ones N at a time (one core each), then writes the report from
 //! their summaries. No command depends on the outcome of another (ξ after Table 2 is
 //! fixed, not the sweep's fastest), so the planned runs are exactly those the report needs.
+//! Two runs at once on this 2-vCPU machine slowed each other unevenly: P0 to failure took
+//! PCG 43.7 s and SRKS-explicit 28.3 s beside another run, against 24.2 s and 19.6 s alone.
+//! So `--jobs 2` is for iteration counts and crack paths, which it does not change;
+//! times to be compared come from `--jobs 1` (each section says how its runs went).
 //!
 //! # References
 //! S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace strategy
@@ -643,9 +647,10 @@ impl Repro {
                 st.wall_s / 60.0,
                 if st.jobs > 1 {
                     format!(
-                        "up to {} at a time, one core each, so each run shared the memory \
-                         bandwidth and last-level cache with another: compare the solvers \
-                         of one table with each other, not their times with a run alone",
+                        "up to {} at a time, one core each: each run shared the memory \
+                         bandwidth and last-level cache with another, which slowed solvers \
+                         unevenly (on P0 PCG ×1.8, SRKS-explicit ×1.4), so the times of this \
+                         section are not timing-grade; iteration counts are unaffected",
                         st.jobs
                     )
                 } else {
