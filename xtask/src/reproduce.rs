@@ -1094,8 +1094,12 @@ impl Repro {
              to it up to the peak and then drops at fixed displacement; the coarse one \
              overshoots the peak, breaks many bonds per system and may give an unphysical crack \
              pattern (the paper's Fig 3 shows two cracks where the elastic prediction has one). \
-             With seed 1, the coarse run at 64×32 branches at the notch tip and cuts the other \
-             arm than the elastic prediction; at the quick size it follows nearly the same path. \
+             With seed 1 at 64×32, our coarse run (re-solving at each load) branches at the \
+             notch tip and cuts the other arm than the elastic prediction. The paper's \
+             algorithm as written (one solve per increment, the last run) overshoots further: \
+             about twice the broken bonds of the elastic prediction, two cracks from the notch \
+             tip (one through the upper arm, one into the lower arm) \
+             and scattered damage beside them, the unphysical pattern of the paper's Fig 3. \
              Where we differ: a specimen small enough for its crack to turn into an arm (see \
              above), our own material (difference 2).\n",
         );
