@@ -65,6 +65,17 @@ fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// The trimmed standard output of `prog ARGS` run from the workspace root, if it succeeded.
+fn stdout_of(prog: &str, args: &[&str]) -> Option<String> {
+    Command::new(prog)
+        .args(args)
+        .current_dir(root())
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
 fn cargo() -> Command {
     let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.current_dir(root());

@@ -56,11 +56,10 @@ use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::process::Command;
 use std::time::Instant;
 
 use crate::run_cache::{Planned, RunCache, execute, run_all};
-use crate::{Row, json_num, parse_row, root};
+use crate::{Row, json_num, parse_row, root, stdout_of};
 
 const STEPS: [&str; 7] = ["table1", "table2", "p0", "fig2-3", "pa", "pb", "cracks"];
 
@@ -377,16 +376,7 @@ fn parse_sections(report: &str) -> Vec<Section> {
 /// `git rev-parse --short HEAD`, marked when the code (not this command's output) has
 /// uncommitted changes.
 fn git_revision() -> String {
-    let git = |args: &[&str]| -> String {
-        Command::new("git")
-            .args(args)
-            .current_dir(root())
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-            .unwrap_or_else(|| "?".into())
-    };
+    let git = |args: &[&str]| stdout_of("git", args).unwrap_or_else(|| "?".into());
     let status = git(&[
         "status",
         "--porcelain",
@@ -629,12 +619,7 @@ impl Repro {
     /// The line under a section's title: what made it, from which code, when.
     fn provenance(&self, command: &str, rev: &str, quick: bool, seconds: f64) -> String {
         let st = self.stats.borrow();
-        let date = Command::new("date")
-            .args(["-u", "+%Y-%m-%d %H:%M UTC"])
-            .output()
-            .ok()
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-            .unwrap_or_else(|| "?".into());
+        let date = stdout_of("date", &["-u", "+%Y-%m-%d %H:%M UTC"]).unwrap_or_else(|| "?".into());
         let runs = if st.ran + st.reused == 0 {
             String::new()
         } else {
@@ -666,16 +651,7 @@ impl Repro {
 
     fn header(&self, sections: &[Section]) -> String {
         let mut s = String::new();
-        let sh = |prog: &str, args: &[&str]| -> String {
-            Command::new(prog)
-                .args(args)
-                .current_dir(root())
-                .output()
-                .ok()
-                .filter(|o| o.status.success())
-                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-                .unwrap_or_else(|| "?".into())
-        };
+        let sh = |prog: &str, args: &[&str]| stdout_of(prog, args).unwrap_or_else(|| "?".into());
         let cpu = std::fs::read_to_string("/proc/cpuinfo")
             .ok()
             .and_then(|t| {

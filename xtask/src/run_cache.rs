@@ -18,7 +18,7 @@ use std::process::Command;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::root;
+use crate::{root, stdout_of};
 
 /// The kept-summary store of one `reproduce` invocation.
 pub(crate) struct RunCache {
@@ -31,15 +31,7 @@ pub(crate) struct RunCache {
 impl RunCache {
     /// The store for the code as checked out; `fresh` disables reuse (runs are still kept).
     pub(crate) fn new(fresh: bool) -> (RunCache, String) {
-        let git = |args: &[&str]| -> Option<String> {
-            Command::new("git")
-                .args(args)
-                .current_dir(root())
-                .output()
-                .ok()
-                .filter(|o| o.status.success())
-                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        };
+        let git = |args: &[&str]| stdout_of("git", args);
         let paths = ["crates", "data", "Cargo.lock"];
         let mut status = vec!["status", "--porcelain", "--"];
         status.extend(paths);
@@ -167,12 +159,18 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_kept_run_is_reused_only_for_the_same_command_code_and_result_file() {
+    /// A result-file path under `target/` with no summary kept beside it.
+    fn fresh_h5(name: &str) -> String {
         let dir = "target/xtask-run-cache-test";
         std::fs::create_dir_all(root().join(dir)).unwrap();
-        let h5 = format!("{dir}/run.h5");
+        let h5 = format!("{dir}/{name}");
         let _ = std::fs::remove_file(root().join(summary_path(&h5)));
+        h5
+    }
+
+    #[test]
+    fn a_kept_run_is_reused_only_for_the_same_command_code_and_result_file() {
+        let h5 = fresh_h5("run.h5");
         std::fs::write(root().join(&h5), b"result").unwrap();
         let json = r#"{"wall_s":1.5}"#;
         let kept = cache(Some("tree-a"), true);
@@ -206,10 +204,7 @@ mod tests {
 
     #[test]
     fn without_a_code_key_nothing_is_kept() {
-        let dir = "target/xtask-run-cache-test";
-        std::fs::create_dir_all(root().join(dir)).unwrap();
-        let h5 = format!("{dir}/unkept.h5");
-        let _ = std::fs::remove_file(root().join(summary_path(&h5)));
+        let h5 = fresh_h5("unkept.h5");
         cache(None, true).store(&h5, "crack run", "{}", 1).unwrap();
         assert!(!root().join(summary_path(&h5)).exists());
     }
