@@ -396,6 +396,22 @@ impl State {
     }
 }
 
+/// After a fragment is pinned at `step`: an IC factor of `K⁰` cannot follow springs on
+/// so many diagonal entries (the smooth modes of `K⁰` on the fragment become stiff), so
+/// the preconditioner is rebuilt from the pinned matrix. Called at the same point of the
+/// sequence by a run and by its resumption, so both build the same factor.
+fn rebuild_preconditioner(
+    solver: &mut SequenceSolver,
+    k: &CsrMatrix,
+    step: usize,
+) -> anyhow::Result<()> {
+    solver.rebuild_preconditioner(k).with_context(|| {
+        format!("rebuilding the preconditioner after the fragment of step {step}")
+    })?;
+    tracing::debug!(step, "preconditioner rebuilt after a fragment");
+    Ok(())
+}
+
 /// Whether the prescribed dofs of `particles` remove every rigid-body mode.
 fn is_supported(problem: &Problem, particles: &[u32]) -> bool {
     let dim = problem.lattice.dim;
@@ -645,8 +661,12 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         let info = solver.solve(&state.k, &f, None, &mut u)?;
         totals.add(&info, true);
         for (k, s) in done_steps.iter().enumerate() {
+            let fragments = state.fragments.len();
             if let Err(reason) = state.break_bond(&problem, s.broken_bond as usize, k) {
                 anyhow::bail!("stored run is inconsistent at step {k}: {reason}");
+            }
+            if state.fragments.len() > fragments {
+                rebuild_preconditioner(&mut solver, &state.k, k)?;
             }
         }
         tracing::info!(steps, "resumed");
@@ -731,6 +751,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
             }
         }
         let mut failure = None;
+        let fragments = state.fragments.len();
         for (n, (load_factor, broken)) in events.into_iter().enumerate() {
             let force = load_factor * unit_force;
             peak_force = peak_force.max(force);
@@ -763,6 +784,9 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
             }
         }
         steps += 1;
+        if failure.is_none() && state.fragments.len() > fragments {
+            rebuild_preconditioner(&mut solver, &state.k, steps - 1)?;
+        }
         if let Some(bar) = &progress {
             bar.set_position(steps as u64);
             bar.set_message(format!(

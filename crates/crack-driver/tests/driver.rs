@@ -561,3 +561,68 @@ fn mesh_factor_reports_both_orderings() {
         assert!(f["factor_flops"].as_f64().unwrap() > 0.0, "{f}");
     }
 }
+
+/// The three-point bend on a small lattice: at step 65 the crack cuts a fragment of 84
+/// particles loose from the supports, and the run pins it (springs on its diagonal).
+fn small_pa_with_fragment() -> RunConfig {
+    let mut c = RunConfig::builtin("pa").unwrap();
+    c.scale_cells(&[80, 10]).unwrap();
+    c.problem.seed = 2;
+    c
+}
+
+/// An IC factor of K⁰ cannot follow the springs of a pinned fragment: the iterations of
+/// every system after the pin used to be 6× those before it (PA at full size: 20×). The
+/// driver rebuilds the preconditioner from the pinned matrix; the crack path must stay
+/// the direct solver's, the iterations near their level before the pin, and a run
+/// resumed after the pin must rebuild the same factor (bit-identical forces).
+#[test]
+fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
+    let config = small_pa_with_fragment();
+    let reference = tmp("pa-fragment-direct.h5");
+    run_with(&config, "direct", &reference);
+    let (_, _, ref_steps, ref_final) = read_results(&reference).unwrap();
+    assert_eq!(ref_final.fragments.len(), 1, "{:?}", ref_final.fragments);
+    let (pin_step, particles) = ref_final.fragments[0];
+    assert!(particles >= 50, "fragment of {particles} particles");
+    let pin = pin_step as usize;
+    assert!(pin + 5 < ref_steps.len(), "too few systems after the pin");
+    for solver in ["pcg", "srks-explicit"] {
+        let out = tmp(&format!("pa-fragment-{solver}.h5"));
+        run_with(&config, solver, &out);
+        let (_, _, steps, finals) = read_results(&out).unwrap();
+        assert_eq!(bonds(&steps), bonds(&ref_steps), "{solver}");
+        assert_eq!(finals.fragments, ref_final.fragments, "{solver}");
+        let before = steps[..=pin].iter().map(|s| s.iterations).max().unwrap();
+        let after = steps[pin + 1..].iter().map(|s| s.iterations).max().unwrap();
+        assert!(
+            2 * after <= 3 * before,
+            "{solver}: up to {after} iterations per system after the pin, {before} before"
+        );
+        for s in &steps {
+            assert!(
+                s.rel_residual <= 1e-8,
+                "{solver}: residual {}",
+                s.rel_residual
+            );
+        }
+
+        // Stop a few systems after the pin, then resume: the replay pins the fragment
+        // again and must rebuild the same preconditioner.
+        let cut = tmp(&format!("pa-fragment-{solver}-resumed.h5"));
+        let mut short = config.clone();
+        short.loading.max_steps = pin + 3;
+        run_with(&short, solver, &cut);
+        let mut options = RunOptions::new(solver.parse::<SolverChoice>().unwrap(), cut.clone());
+        options.resume = true;
+        options.max_steps_override = Some(config.loading.max_steps);
+        run(&config, &options).unwrap();
+        let (_, _, resumed, _) = read_results(&cut).unwrap();
+        assert_eq!(resumed.len(), steps.len(), "{solver}");
+        for (k, (x, y)) in resumed.iter().zip(&steps).enumerate() {
+            assert_eq!(x.broken_bond, y.broken_bond, "{solver}: step {k}");
+            assert_eq!(x.force.to_bits(), y.force.to_bits(), "{solver}: step {k}");
+            assert_eq!(x.iterations, y.iterations, "{solver}: step {k}");
+        }
+    }
+}

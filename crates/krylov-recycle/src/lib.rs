@@ -62,6 +62,17 @@
 //! }
 //! ```
 //!
+//! # When the changes are not small
+//! Every iterative strategy preconditions with the IC(ξ) factor of `K⁰`, as the paper
+//! does. That holds while `K^k` stays close to `K⁰`. A change that holds many dofs at
+//! once breaks it; a typical case is a region cut loose and held by springs on its
+//! diagonal. The factor of `K⁰` then gives `M⁻¹K` one large eigenvalue per smooth mode
+//! of that region, and CG slows by a factor of ten. Call
+//! [`SequenceSolver::rebuild_preconditioner`] with the new matrix after such a change.
+//! The recycled spaces are kept. On a 120 × 15 three-point-bend lattice whose crack cuts
+//! a fragment loose at system 56 of 123, this brought PCG from 163 701 to 9 665
+//! iterations over the whole sequence.
+//!
 //! # References
 //! - L. Gavoille, A. Delaplace, C. Rey, "Iterative solvers for sequences of large
 //!   linear systems: application to a discrete model of brittle fracture", European

@@ -38,6 +38,9 @@ pub struct SequenceSolver {
     systems: usize,
     ic: Option<IncompleteCholesky>,
     refresh_ic: bool,
+    /// Time and attempts of a [`SequenceSolver::rebuild_preconditioner`] call, reported
+    /// with the next solve.
+    rebuilt_ic: Option<(f64, usize)>,
     direct: Option<DirectSolver>,
     updatable: Option<UpdatableCholesky>,
     projector: Option<Projector>,
@@ -95,6 +98,7 @@ impl SequenceSolver {
             systems: 0,
             ic: None,
             refresh_ic: false,
+            rebuilt_ic: None,
             direct: None,
             updatable: None,
             projector: None,
@@ -136,6 +140,65 @@ impl SequenceSolver {
         self.refresh_ic = true;
     }
 
+    /// Builds the IC(ξ) preconditioner of `k` now; the solves that follow use it
+    /// instead of the factor of `K⁰` (its time is reported in the next
+    /// `SolveInfo::precond_s`). The recycled spaces are kept: the SRKS projector depends
+    /// on `K` and `C` only, and GIRKS directions stay valid for any preconditioner.
+    ///
+    /// Call it when a change makes `K` far from `K⁰` in a way an incomplete factor of
+    /// `K⁰` cannot follow. The typical case is constraining many dofs at once, e.g. a
+    /// fragment cut loose and held by springs on its diagonal: the smooth modes of `K⁰`
+    /// on that region then have a much larger energy in `K`, `M⁻¹K` gets one large
+    /// eigenvalue per such mode, and CG needs ten times more iterations (measured on
+    /// the three-point bend PA). Unlike [`refresh_preconditioner`](Self::refresh_preconditioner),
+    /// which waits for the next solve's matrix, the factor is of `k` as given, so a
+    /// caller that replays a sequence (to resume it) rebuilds exactly the same factor.
+    ///
+    /// Does nothing for the direct strategies (their factor follows `K` already) or
+    /// before the first solve (which builds the factor of its own matrix).
+    ///
+    /// # Errors
+    /// As the first solve's factorisation ([`SolveError::InvalidMatrix`],
+    /// [`SolveError::NonFinite`], [`SolveError::NotPositiveDefinite`]...); the previous
+    /// preconditioner is then kept.
+    pub fn rebuild_preconditioner(&mut self, k: &CsrMatrix) -> Result<(), SolveError> {
+        let direct = matches!(self.active, Strategy::Direct | Strategy::DirectUpdate);
+        if direct || self.ic.is_none() {
+            return Ok(());
+        }
+        if k.nrows != self.n || k.ncols != self.n {
+            return Err(SolveError::DimensionMismatch {
+                what: "K rows",
+                expected: self.n,
+                got: k.nrows,
+            });
+        }
+        k.validate().map_err(SolveError::InvalidMatrix)?;
+        if let Some(index) = k.first_non_finite() {
+            return Err(SolveError::NonFinite { what: "K", index });
+        }
+        let t = Instant::now();
+        let ic = self.build_ic(k)?;
+        let (s, attempts) = self.rebuilt_ic.unwrap_or((0.0, 0));
+        self.rebuilt_ic = Some((s + t.elapsed().as_secs_f64(), attempts + ic.attempts()));
+        self.ic = Some(ic);
+        self.refresh_ic = false;
+        // A new M: the Ritz value of the first system no longer describes M⁻¹K.
+        self.lambda_min = None;
+        Ok(())
+    }
+
+    fn build_ic(&self, k: &CsrMatrix) -> Result<IncompleteCholesky, SolveError> {
+        IncompleteCholesky::new(
+            k,
+            &IcParams {
+                xi: self.params.xi,
+                fill_cap: self.params.fill_cap,
+                ..Default::default()
+            },
+        )
+    }
+
     /// Forgets everything (preconditioner, recycled spaces, factor): the next solve is
     /// the first of a new sequence.
     pub fn reset(&mut self) {
@@ -143,6 +206,7 @@ impl SequenceSolver {
         self.systems = 0;
         self.ic = None;
         self.refresh_ic = false;
+        self.rebuilt_ic = None;
         self.direct = None;
         self.updatable = None;
         self.projector = None;
@@ -480,24 +544,21 @@ impl SequenceSolver {
         let adaptive = strategy == Strategy::SrksAdaptive;
         let ic_built = self.ic.is_none() || self.refresh_ic;
         // Preconditioner (paper §3.1: built on K⁰, reused along the sequence).
+        if let Some((s, attempts)) = self.rebuilt_ic.take() {
+            info.precond_s = s;
+            info.precond_attempts = attempts;
+        }
         if ic_built {
             let t = Instant::now();
-            let ic = IncompleteCholesky::new(
-                k,
-                &IcParams {
-                    xi: p.xi,
-                    fill_cap: p.fill_cap,
-                    ..Default::default()
-                },
-            )?;
-            info.precond_attempts = ic.attempts();
+            let ic = self.build_ic(k)?;
+            info.precond_attempts += ic.attempts();
             self.ic = Some(ic);
             self.refresh_ic = false;
             // A new M: the Ritz value of the first system no longer describes M⁻¹K.
             if self.systems > 0 {
                 self.lambda_min = None;
             }
-            info.precond_s = t.elapsed().as_secs_f64();
+            info.precond_s += t.elapsed().as_secs_f64();
         }
         let ic = self.ic.as_ref().expect("built above");
         info.precond_shift = ic.shift();
@@ -537,8 +598,10 @@ impl SequenceSolver {
         let first = self.systems == 0;
         let res = match strategy {
             Strategy::Pcg => {
-                // The first system's Lanczos coefficients give λ_min(M⁻¹K⁰) (no vectors).
-                if first {
+                // The first system's Lanczos coefficients give λ_min(M⁻¹K⁰) (no vectors);
+                // after a rebuilt preconditioner, the next system's give it for the new M.
+                let estimate = first || self.lambda_min.is_none();
+                if estimate {
                     self.lanczos.clear(n);
                     self.lanczos.v_limit = Some(0);
                     self.lanczos.alpha.reserve(max_iter.min(1 << 16));
@@ -556,12 +619,16 @@ impl SequenceSolver {
                     Hooks {
                         observer,
                         early_stop: early_stop.take(),
-                        lanczos: if first { Some(&mut self.lanczos) } else { None },
+                        lanczos: if estimate {
+                            Some(&mut self.lanczos)
+                        } else {
+                            None
+                        },
                         ..Default::default()
                     },
                     &mut info,
                 );
-                if r.is_ok() && first {
+                if r.is_ok() && estimate {
                     let lz = &self.lanczos;
                     self.lambda_min = ritz_values(&lz.alpha, &lz.beta, lz.alpha.len())
                         .last()

@@ -476,3 +476,97 @@ fn srks_within_a_lanczos_memory_cap_still_solves() {
 fn direct_update_corrections_track_a_removal_sequence() {
     run_sequence(Strategy::DirectUpdate, 12, 30, true);
 }
+
+/// A grounded lattice cut in two along `x = nx/2`; the loose half is then held by
+/// springs equal to its `K⁰` diagonal (how a fracture code pins a fragment). Returns
+/// `K⁰`, the pinned matrix and the whole change.
+fn cut_and_pin(nx: usize, ny: usize) -> (CsrMatrix, CsrMatrix, Vec<SymBlock>) {
+    let (k0, edges) = lattice(nx, ny, 1, 31);
+    let mut k = k0.clone();
+    let loose = |p: usize| p / ny >= nx / 2;
+    let mut change: Vec<SymBlock> = edges
+        .iter()
+        .filter(|&&(p, q, _)| loose(p) != loose(q))
+        .map(|&e| break_edge(e))
+        .collect();
+    let diag = to_dense(&k0);
+    change.extend(
+        (0..k0.nrows)
+            .filter(|&p| loose(p))
+            .map(|p| SymBlock::new(vec![p as u32], vec![diag[(p, p)]])),
+    );
+    for b in &change {
+        k.add_sym_block(b).unwrap();
+    }
+    (k0, k, change)
+}
+
+/// After a large constrained region, an IC factor of `K⁰` is a poor preconditioner;
+/// `rebuild_preconditioner` replaces it by the factor of the given matrix (the same as a
+/// new sequence starting there would build), keeps the recycled space, and the next
+/// solve reports the rebuild.
+#[test]
+fn rebuilding_the_preconditioner_after_a_pinned_region() {
+    let (k0, k, change) = cut_and_pin(40, 20);
+    let n = k0.nrows;
+    let f = random_vec(n, 32);
+    let exact = dense_solve(&k, &f);
+    for strategy in [Strategy::Pcg, Strategy::SrksExplicit] {
+        let params = Params {
+            strategy,
+            tol: 1e-10,
+            ..Params::default()
+        };
+        let mut iterations = Vec::new();
+        for rebuild in [false, true] {
+            let mut s = SequenceSolver::new(params.clone());
+            let mut u = vec![0.0; n];
+            s.solve(&k0, &f, None, &mut u).unwrap();
+            let recycled = s.recycled();
+            if rebuild {
+                s.rebuild_preconditioner(&k).unwrap();
+            }
+            let info = s.solve(&k, &f, Some(&change), &mut u).unwrap();
+            assert!(rel_err(&u, &exact) < 1e-6, "{strategy:?} rebuild {rebuild}");
+            assert_eq!(info.precond_attempts > 0, rebuild, "{strategy:?}");
+            assert_eq!(s.recycled(), recycled, "{strategy:?}: recycled space kept");
+            iterations.push(info.iterations);
+            if rebuild && strategy == Strategy::Pcg {
+                // The same factor as a sequence that starts at the pinned matrix.
+                let mut fresh = SequenceSolver::new(params.clone());
+                let mut v = vec![0.0; n];
+                let first = fresh.solve(&k, &f, None, &mut v).unwrap();
+                assert_eq!(first.iterations, info.iterations);
+                assert!(u.iter().zip(&v).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
+        }
+        assert!(
+            3 * iterations[1] <= iterations[0],
+            "{strategy:?}: {} iterations with the factor of K⁰, {} rebuilt",
+            iterations[0],
+            iterations[1]
+        );
+    }
+}
+
+#[test]
+fn rebuilding_the_preconditioner_checks_its_matrix() {
+    let (k0, _, _) = cut_and_pin(12, 6);
+    let n = k0.nrows;
+    let f = random_vec(n, 33);
+    let mut s = SequenceSolver::new(Params::default());
+    // Before the first solve there is nothing to rebuild.
+    s.rebuild_preconditioner(&laplace2d(3, 3)).unwrap();
+    let mut u = vec![0.0; n];
+    s.solve(&k0, &f, None, &mut u).unwrap();
+    let e = s.rebuild_preconditioner(&laplace2d(3, 3)).unwrap_err();
+    assert!(matches!(e, SolveError::DimensionMismatch { .. }), "{e}");
+    let mut bad = k0.clone();
+    bad.values[0] = f64::NAN;
+    let e = s.rebuild_preconditioner(&bad).unwrap_err();
+    assert!(matches!(e, SolveError::NonFinite { what: "K", .. }), "{e}");
+    // The previous factor is kept: the same system solves as before.
+    let info = s.solve(&k0, &f, None, &mut u).unwrap();
+    assert_eq!(info.precond_attempts, 0);
+    assert!(rel_err(&u, &dense_solve(&k0, &f)) < 1e-6);
+}
