@@ -32,8 +32,9 @@
 //!
 //! Each finished run keeps its summary beside its result file ([`crate::run_cache`]), and a
 //! later reproduction with the same code reuses it, so a stopped reproduction resumes
-//! where it stopped and a report can be rebuilt without rerunning; `--fresh` repeats
-//! every run. `--jobs N` first lets every step name its runs without running anything,
+//! where it stopped and a report can be rebuilt without rerunning. A run killed part-way
+//! (PA at full size takes hours) is continued from its last checkpoint, with the same
+//! bits as an uninterrupted run. `--fresh` repeats every run. `--jobs N` first lets every step name its runs without running anything,
 //! then runs the missing ones N at a time (one core each), then writes the report from
 //! their summaries. No command depends on the outcome of another (ξ after Table 2 is
 //! fixed, not the sweep's fastest), so the planned runs are exactly those the report needs.
@@ -503,13 +504,15 @@ impl Repro {
                 h5,
             };
         } else {
-            let _ = std::fs::remove_file(root().join(&h5));
-            let inv = self.crack(&args);
-            if inv.error.is_none()
-                && let Err(e) = self.cache.store(&h5, &inv.cmd, &inv.json, 1)
-            {
-                eprintln!("xtask:   cannot keep the run summary: {e}");
-            }
+            eprintln!("$ {cmd}");
+            let (json, error) = match self.cache.run(&self.crack, &h5, &cmd, &args, 1) {
+                Ok(json) => (json, None),
+                Err(e) => {
+                    eprintln!("xtask:   FAILED: {e}");
+                    (String::new(), Some(e))
+                }
+            };
+            let inv = Invocation { cmd, json, error };
             let mut st = self.stats.borrow_mut();
             st.ran += 1;
             st.jobs = st.jobs.max(1);

@@ -12,6 +12,14 @@
 //!
 //! The summary is written to a temporary file and renamed, so a killed run leaves either
 //! no summary or a whole one, never a summary of a result file that was not finished.
+//!
+//! A run in progress is marked by `NAME.h5.partial` (command, code key, jobs). If it is
+//! killed (a stopped reproduction, the end of a session), the next `reproduce` that issues
+//! the same command with the same code key continues it with `crack run --resume`, which
+//! gives bit for bit the result file of an uninterrupted run. Its summary is then made of
+//! the whole file's counts (`crack run --resume` of the finished file), and its `wall_s`
+//! is the file's per-step solve times plus the last invocation's other time; it carries
+//! `"resumed":true`.
 
 use std::path::Path;
 use std::process::Command;
@@ -81,10 +89,148 @@ impl RunCache {
             .and_then(|()| std::fs::rename(&tmp, &path))
             .map_err(|e| format!("{}: {e}", path.display()))
     }
+
+    /// Runs `cmd` (arguments `args`, result file `h5`), continuing a killed run of the
+    /// same command and code key when there is one, and keeps its summary.
+    pub(crate) fn run(
+        &self,
+        crack: &Path,
+        h5: &str,
+        cmd: &str,
+        args: &[String],
+        jobs: usize,
+    ) -> Result<String, String> {
+        let marker = root().join(partial_path(h5));
+        if let Some(jobs_before) = self.resumable(h5, cmd) {
+            eprintln!("xtask:   continuing the killed run in {h5}");
+            let resume: Vec<String> = ["run", "--resume", h5, "--json"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+            match execute(crack, &resume).and_then(|live| {
+                // The finished file's own summary: counts over every system.
+                let whole = execute(crack, &resume)?;
+                Ok(merge_resumed(&live, &whole))
+            }) {
+                Ok(json) => {
+                    self.store(h5, cmd, &json, jobs.max(jobs_before))?;
+                    let _ = std::fs::remove_file(&marker);
+                    return Ok(json);
+                }
+                Err(e) => eprintln!("xtask:   cannot continue it ({e}); running it again"),
+            }
+        }
+        let _ = std::fs::remove_file(root().join(h5));
+        let _ = std::fs::remove_file(root().join(summary_path(h5)));
+        if let Some(key) = &self.key {
+            let tmp = marker.with_extension("partial.tmp");
+            std::fs::write(&tmp, format!("{cmd}\n{key}\njobs {jobs}\n"))
+                .and_then(|()| std::fs::rename(&tmp, &marker))
+                .map_err(|e| format!("{}: {e}", marker.display()))?;
+        }
+        let json = execute(crack, args)?;
+        self.store(h5, cmd, &json, jobs)?;
+        let _ = std::fs::remove_file(&marker);
+        Ok(json)
+    }
+
+    /// The jobs count of a killed run of `cmd` into `h5` that may be continued.
+    fn resumable(&self, h5: &str, cmd: &str) -> Option<usize> {
+        let key = self.key.as_ref().filter(|_| self.reuse)?;
+        let text = std::fs::read_to_string(root().join(partial_path(h5))).ok()?;
+        let mut lines = text.lines();
+        let (kept_cmd, kept_key) = (lines.next()?, lines.next()?);
+        let jobs = lines.next()?.strip_prefix("jobs ")?.parse().ok()?;
+        (kept_cmd == cmd && kept_key == key && root().join(h5).is_file()).then_some(jobs)
+    }
 }
 
 fn summary_path(h5: &str) -> String {
     format!("{h5}.run")
+}
+
+fn partial_path(h5: &str) -> String {
+    format!("{h5}.partial")
+}
+
+/// Fields of a resumed run's summary that must describe the whole file, not the last
+/// invocation.
+const WHOLE_RUN_FIELDS: [&str; 10] = [
+    "steps",
+    "broken_bonds",
+    "failed",
+    "status",
+    "total_iterations",
+    "first_system_iterations",
+    "fragments",
+    "solve_s",
+    "peak_force",
+    "max_rel_residual",
+];
+
+/// The summary of a resumed run: `live` (the last invocation's, which knows the solver
+/// state: recycled vectors, factor size, memory) with the counts of `whole` (the finished
+/// file's), `wall_s` = the file's solve time + the last invocation's other time, and
+/// `"resumed":true`.
+fn merge_resumed(live: &str, whole: &str) -> String {
+    let mut json = live.to_string();
+    for key in WHOLE_RUN_FIELDS {
+        if let Some(v) = json_value(whole, key) {
+            json = set_json_value(&json, key, v);
+        }
+    }
+    let num = |j: &str, k: &str| json_value(j, k).and_then(|v| v.parse::<f64>().ok());
+    if let (Some(w), Some(s), Some(total)) = (
+        num(live, "wall_s"),
+        num(live, "solve_s"),
+        num(whole, "solve_s"),
+    ) {
+        json = set_json_value(&json, "wall_s", &format!("{}", total + (w - s).max(0.0)));
+    }
+    set_json_value(&json, "resumed", "true")
+}
+
+/// The raw text of the value under `key` in a flat one-line JSON object (a string keeps
+/// its quotes).
+fn json_value<'a>(json: &'a str, key: &str) -> Option<&'a str> {
+    let pat = format!("\"{key}\":");
+    let start = json.find(&pat)? + pat.len();
+    let rest = &json[start..];
+    let len = if let Some(inner) = rest.strip_prefix('"') {
+        let mut escaped = false;
+        1 + inner.char_indices().find_map(|(i, c)| match c {
+            '\\' if !escaped => {
+                escaped = true;
+                None
+            }
+            '"' if !escaped => Some(i + 1),
+            _ => {
+                escaped = false;
+                None
+            }
+        })?
+    } else {
+        rest.find([',', '}']).unwrap_or(rest.len())
+    };
+    Some(&rest[..len])
+}
+
+/// `json` with the value under `key` replaced by `value` (raw JSON text), or the pair
+/// appended when absent.
+fn set_json_value(json: &str, key: &str, value: &str) -> String {
+    match json_value(json, key) {
+        Some(old) => {
+            let start = old.as_ptr() as usize - json.as_ptr() as usize;
+            format!("{}{value}{}", &json[..start], &json[start + old.len()..])
+        }
+        None => match json.rfind('}') {
+            Some(end) if json[..end].trim_end().ends_with('{') => {
+                format!("{}\"{key}\":{value}{}", &json[..end], &json[end..])
+            }
+            Some(end) => format!("{},\"{key}\":{value}{}", &json[..end], &json[end..]),
+            None => json.to_string(),
+        },
+    }
 }
 
 /// Runs `crack ARGS` from the workspace root: its last stdout line, or the last line of
@@ -128,11 +274,7 @@ pub(crate) fn run_all(
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(p) = planned.get(i) else { break };
                     eprintln!("xtask: [{}/{}] $ {}", i + 1, planned.len(), p.cmd);
-                    let _ = std::fs::remove_file(root().join(&p.h5));
-                    let outcome = execute(crack, &p.args).and_then(|json| {
-                        cache.store(&p.h5, &p.cmd, &json, jobs)?;
-                        Ok(json)
-                    });
+                    let outcome = cache.run(crack, &p.h5, &p.cmd, &p.args, jobs);
                     match &outcome {
                         Ok(_) => eprintln!("xtask: [{}/{}] done: {}", i + 1, planned.len(), p.h5),
                         Err(e) => eprintln!("xtask: [{}/{}] FAILED: {e}", i + 1, planned.len()),
@@ -200,6 +342,91 @@ mod tests {
             None,
             "result file gone"
         );
+    }
+
+    #[test]
+    fn a_resumed_summary_counts_the_whole_file() {
+        let live = r#"{"solver":"srks-explicit","steps":120,"status":"failed: cut, at step 119","total_iterations":900,"ritz_vectors":14,"wall_s":50,"solve_s":40,"precond_nnz":7}"#;
+        let whole = r#"{"solver":"srks-explicit","steps":362,"status":"failed: cut, at step 361","total_iterations":71255,"ritz_vectors":0,"wall_s":0,"solve_s":4000,"precond_nnz":0}"#;
+        let json = merge_resumed(live, whole);
+        assert_eq!(json_value(&json, "steps"), Some("362"));
+        assert_eq!(
+            json_value(&json, "status"),
+            Some(r#""failed: cut, at step 361""#)
+        );
+        assert_eq!(json_value(&json, "total_iterations"), Some("71255"));
+        // The solver state comes from the live invocation.
+        assert_eq!(json_value(&json, "ritz_vectors"), Some("14"));
+        assert_eq!(json_value(&json, "precond_nnz"), Some("7"));
+        assert_eq!(json_value(&json, "wall_s"), Some("4010"));
+        assert_eq!(json_value(&json, "resumed"), Some("true"));
+        assert!(json.starts_with('{') && json.ends_with('}'), "{json}");
+        assert_eq!(set_json_value("{}", "a", "1"), r#"{"a":1}"#);
+    }
+
+    /// A stand-in for `crack`: a fresh run writes "done" to its `--out` file; `--resume`
+    /// of an unfinished file finishes it and prints this invocation's counts, `--resume`
+    /// of a finished one prints the whole file's.
+    fn fake_crack() -> std::path::PathBuf {
+        let path = root().join("target/xtask-run-cache-test/fake-crack.sh");
+        let script = r#"#!/bin/sh
+if [ "$2" = "--resume" ]; then
+  if [ "$(cat "$3")" = done ]; then
+    echo '{"steps":9,"total_iterations":40,"ritz_vectors":0,"wall_s":0,"solve_s":20}'
+  else
+    echo done > "$3"
+    echo '{"steps":9,"total_iterations":12,"ritz_vectors":7,"wall_s":3,"solve_s":2}'
+  fi
+else
+  for last in "$@"; do :; done
+  echo done > "$last"
+  echo '{"steps":9,"total_iterations":40,"ritz_vectors":7,"wall_s":25,"solve_s":20}'
+fi
+"#;
+        std::fs::write(&path, script).unwrap();
+        let status = Command::new("chmod").arg("+x").arg(&path).status().unwrap();
+        assert!(status.success());
+        path
+    }
+
+    #[test]
+    fn a_killed_run_is_continued_only_for_the_same_command_and_code() {
+        let crack = fake_crack();
+        let h5 = fresh_h5("killed.h5");
+        let args: Vec<String> = ["run", "--out", &h5]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let cmd = "crack run --out killed.h5";
+        let kill = |key: &str| {
+            std::fs::write(root().join(&h5), "partial\n").unwrap();
+            std::fs::write(
+                root().join(partial_path(&h5)),
+                format!("{cmd}\n{key}\njobs 2\n"),
+            )
+            .unwrap();
+        };
+        let kept = cache(Some("tree-a"), true);
+
+        kill("tree-a");
+        let json = kept.run(&crack, &h5, cmd, &args, 1).unwrap();
+        assert_eq!(json_value(&json, "resumed"), Some("true"));
+        assert_eq!(json_value(&json, "total_iterations"), Some("40"));
+        assert_eq!(json_value(&json, "ritz_vectors"), Some("7"));
+        assert!(!root().join(partial_path(&h5)).exists());
+        assert_eq!(kept.lookup(&h5, cmd), Some((json, 2)));
+
+        // Another code key, or --fresh: the killed file is run again from the start.
+        for (c, key) in [
+            (cache(Some("tree-b"), true), "tree-a"),
+            (cache(Some("tree-a"), false), "tree-a"),
+        ] {
+            kill(key);
+            let json = c.run(&crack, &h5, cmd, &args, 1).unwrap();
+            assert_eq!(json_value(&json, "resumed"), None, "{json}");
+            assert_eq!(json_value(&json, "wall_s"), Some("25"));
+            assert!(!root().join(partial_path(&h5)).exists());
+        }
     }
 
     #[test]
