@@ -211,6 +211,8 @@ struct Stats {
     wall_s: f64,
     /// Most runs that were going at once when one of these ran.
     jobs: usize,
+    /// Runs continued from a checkpoint after a kill (their `wall_s` is reconstructed).
+    resumed: usize,
 }
 
 /// Parses the options, builds `crack`, runs the selected steps and writes the report.
@@ -519,7 +521,9 @@ impl Repro {
             inv
         };
         if inv.error.is_none() {
-            self.stats.borrow_mut().wall_s += json_num(&inv.json, "wall_s");
+            let mut st = self.stats.borrow_mut();
+            st.wall_s += json_num(&inv.json, "wall_s");
+            st.resumed += usize::from(inv.json.contains("\"resumed\":true"));
         }
         let row = inv.row(solver);
         if inv.error.is_none() {
@@ -645,6 +649,16 @@ impl Repro {
                     "one at a time".into()
                 }
             )
+        };
+        let runs = if st.resumed > 0 {
+            format!(
+                "{runs}; {} of them killed part-way and continued from a checkpoint \
+                 (`crack run --resume`, same bits), whose wall time is the per-step solve times \
+                 plus the last invocation's set-up",
+                st.resumed
+            )
+        } else {
+            runs
         };
         format!(
             "*Made by `{command}` at git {rev} on {date}, {} mode, in {seconds:.0} s{runs}.*",
