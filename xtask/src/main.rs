@@ -23,8 +23,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+mod json;
 mod reproduce;
 mod run_cache;
+
+use json::{json_num, json_text};
 
 /// The default side-by-side set: the paper's PCG and SRKS variants, the direct reference
 /// and our updated factor. GIRKS (with its full re-orthogonalisation, several times slower
@@ -288,27 +291,6 @@ fn parse_row(solver: &str, json: &str) -> Row {
         strategy: json_text(json, "strategy"),
         status: json_text(json, "status"),
     }
-}
-
-/// The number stored under `key` in a flat one-line JSON object, NaN when absent.
-fn json_num(json: &str, key: &str) -> f64 {
-    let pat = format!("\"{key}\":");
-    json.find(&pat)
-        .map(|i| &json[i + pat.len()..])
-        .and_then(|rest| {
-            let end = rest.find([',', '}']).unwrap_or(rest.len());
-            rest[..end].trim().parse().ok()
-        })
-        .unwrap_or(f64::NAN)
-}
-
-/// The string stored under `key` in a flat one-line JSON object, empty when absent.
-fn json_text(json: &str, key: &str) -> String {
-    let pat = format!("\"{key}\":\"");
-    json.find(&pat)
-        .map(|i| &json[i + pat.len()..])
-        .and_then(|rest| rest.find('"').map(|e| rest[..e].to_string()))
-        .unwrap_or_default()
 }
 
 fn summary_table(problem: &str, rows: &[Row], max_steps: Option<usize>) -> String {

@@ -5,7 +5,7 @@
 //! Every number comes from one invocation of the release `crack` binary, run from the
 //! workspace root with relative paths, and the exact command stands beside the number it
 //! produced. The one-line JSON that `crack run --json` and `crack mesh --json` print is
-//! read with [`crate::parse_row`] and [`crate::json_num`]; the figures are drawn by
+//! read with [`crate::parse_row`] and [`crate::json::json_num`]; the figures are drawn by
 //! `crack plot` and copied into `docs/figures/` under names that say which figure of the
 //! paper they stand for, except the δ sweeps of Figs 8 and 10, which `crack plot-sweep`
 //! draws from the numbers of the sweep's table straight into `docs/figures/`. Result files
@@ -59,8 +59,9 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::json::json_num;
 use crate::run_cache::{Planned, RunCache, execute, run_all};
-use crate::{Row, json_num, parse_row, root, stdout_of};
+use crate::{Row, parse_row, root, stdout_of};
 
 const STEPS: [&str; 7] = ["table1", "table2", "p0", "fig2-3", "pa", "pb", "cracks"];
 
@@ -157,6 +158,30 @@ struct Invocation {
 }
 
 impl Invocation {
+    /// The invocation of `cmd` that printed `outcome`'s JSON line or failed with it.
+    fn new(cmd: String, outcome: Result<String, String>) -> Self {
+        match outcome {
+            Ok(json) => Invocation {
+                cmd,
+                json,
+                error: None,
+            },
+            Err(e) => Invocation {
+                cmd,
+                json: String::new(),
+                error: Some(e),
+            },
+        }
+    }
+
+    /// [`Invocation::new`], saying on stderr when the run failed.
+    fn reported(cmd: String, outcome: Result<String, String>) -> Self {
+        if let Err(e) = &outcome {
+            eprintln!("xtask:   FAILED: {e}");
+        }
+        Self::new(cmd, outcome)
+    }
+
     /// The parsed summary; a failed run gets a row whose status is the error.
     fn row(&self, label: &str) -> Row {
         let mut row = parse_row(label, &self.json);
@@ -432,14 +457,7 @@ impl Repro {
             return planned(cmd);
         }
         eprintln!("$ {cmd}");
-        let (json, error) = match execute(&self.crack, args) {
-            Ok(json) => (json, None),
-            Err(e) => {
-                eprintln!("xtask:   FAILED: {e}");
-                (String::new(), Some(e))
-            }
-        };
-        Invocation { cmd, json, error }
+        Invocation::reported(cmd, execute(&self.crack, args))
     }
 
     /// `crack run PROBLEM --solver S EXTRA --json --out OUT/SUB/NAME.h5`.
@@ -469,18 +487,7 @@ impl Repro {
             let mut st = self.stats.borrow_mut();
             st.ran += 1;
             st.jobs = st.jobs.max(self.jobs);
-            match outcome {
-                Ok(json) => Invocation {
-                    cmd,
-                    json,
-                    error: None,
-                },
-                Err(e) => Invocation {
-                    cmd,
-                    json: String::new(),
-                    error: Some(e),
-                },
-            }
+            Invocation::new(cmd, outcome)
         } else if let Some((json, jobs)) = self.cache.lookup(&h5, &cmd) {
             if self.plan.borrow().is_none() {
                 eprintln!("$ {cmd}  (reused: {h5}.run)");
@@ -488,11 +495,7 @@ impl Repro {
                 st.reused += 1;
                 st.jobs = st.jobs.max(jobs);
             }
-            Invocation {
-                cmd,
-                json,
-                error: None,
-            }
+            Invocation::new(cmd, Ok(json))
         } else if let Some(plan) = self.plan.borrow_mut().as_mut() {
             plan.push(Planned {
                 cmd: cmd.clone(),
@@ -507,14 +510,8 @@ impl Repro {
             };
         } else {
             eprintln!("$ {cmd}");
-            let (json, error) = match self.cache.run(&self.crack, &h5, &cmd, &args, 1) {
-                Ok(json) => (json, None),
-                Err(e) => {
-                    eprintln!("xtask:   FAILED: {e}");
-                    (String::new(), Some(e))
-                }
-            };
-            let inv = Invocation { cmd, json, error };
+            let outcome = self.cache.run(&self.crack, &h5, &cmd, &args, 1);
+            let inv = Invocation::reported(cmd, outcome);
             let mut st = self.stats.borrow_mut();
             st.ran += 1;
             st.jobs = st.jobs.max(1);
@@ -1526,11 +1523,7 @@ fn command_line(args: &[String]) -> String {
 
 /// The stand-in result of a command during the planning pass.
 fn planned(cmd: String) -> Invocation {
-    Invocation {
-        cmd,
-        json: String::new(),
-        error: Some("planned".into()),
-    }
+    Invocation::new(cmd, Err("planned".into()))
 }
 
 /// `arg` as a shell reads it back: quoted when it holds a space or a shell character.

@@ -26,6 +26,7 @@ use std::process::Command;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::json::{json_value, set_json_value};
 use crate::{root, stdout_of};
 
 /// The kept-summary store of one `reproduce` invocation.
@@ -190,49 +191,6 @@ fn merge_resumed(live: &str, whole: &str) -> String {
     set_json_value(&json, "resumed", "true")
 }
 
-/// The raw text of the value under `key` in a flat one-line JSON object (a string keeps
-/// its quotes).
-fn json_value<'a>(json: &'a str, key: &str) -> Option<&'a str> {
-    let pat = format!("\"{key}\":");
-    let start = json.find(&pat)? + pat.len();
-    let rest = &json[start..];
-    let len = if let Some(inner) = rest.strip_prefix('"') {
-        let mut escaped = false;
-        1 + inner.char_indices().find_map(|(i, c)| match c {
-            '\\' if !escaped => {
-                escaped = true;
-                None
-            }
-            '"' if !escaped => Some(i + 1),
-            _ => {
-                escaped = false;
-                None
-            }
-        })?
-    } else {
-        rest.find([',', '}']).unwrap_or(rest.len())
-    };
-    Some(&rest[..len])
-}
-
-/// `json` with the value under `key` replaced by `value` (raw JSON text), or the pair
-/// appended when absent.
-fn set_json_value(json: &str, key: &str, value: &str) -> String {
-    match json_value(json, key) {
-        Some(old) => {
-            let start = old.as_ptr() as usize - json.as_ptr() as usize;
-            format!("{}{value}{}", &json[..start], &json[start + old.len()..])
-        }
-        None => match json.rfind('}') {
-            Some(end) if json[..end].trim_end().ends_with('{') => {
-                format!("{}\"{key}\":{value}{}", &json[..end], &json[end..])
-            }
-            Some(end) => format!("{},\"{key}\":{value}{}", &json[..end], &json[end..]),
-            None => json.to_string(),
-        },
-    }
-}
-
 /// Runs `crack ARGS` from the workspace root: its last stdout line, or the last line of
 /// its error output when it fails.
 pub(crate) fn execute(crack: &Path, args: &[String]) -> Result<String, String> {
@@ -361,7 +319,6 @@ mod tests {
         assert_eq!(json_value(&json, "wall_s"), Some("4010"));
         assert_eq!(json_value(&json, "resumed"), Some("true"));
         assert!(json.starts_with('{') && json.ends_with('}'), "{json}");
-        assert_eq!(set_json_value("{}", "a", "1"), r#"{"a":1}"#);
     }
 
     /// A stand-in for `crack`: a fresh run writes "done" to its `--out` file; `--resume`
