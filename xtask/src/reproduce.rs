@@ -23,6 +23,7 @@
 //! | `fig2-3` | Figs 2–3 | elastic prediction vs monotonic loading (fine and coarse) |
 //! | `pa` | Table 3, Figs 8–9 | PCG, SRKS-explicit for a δ sweep, direct-update on PA |
 //! | `pb` | Table 4, Fig 10 | the same on PB, first 100 systems |
+//! | `timing` | Tables 3–4 (times) | PCG and SRKS-explicit alone on the first systems of PA, PB |
 //! | `cracks` | Figs 4–5 | P0, PA, PB run to failure for their crack pictures |
 //!
 //! `--quick` shrinks every run (sizes in [`Sizes`]) so the whole reproduction takes
@@ -63,7 +64,9 @@ use crate::json::json_num;
 use crate::run_cache::{Planned, RunCache, execute, run_all};
 use crate::{Row, parse_row, root, stdout_of};
 
-const STEPS: [&str; 7] = ["table1", "table2", "p0", "fig2-3", "pa", "pb", "cracks"];
+const STEPS: [&str; 8] = [
+    "table1", "table2", "p0", "fig2-3", "pa", "pb", "timing", "cracks",
+];
 
 /// IC(ξ) thresholds of the Table 2 sweep (our ξ: MATLAB `ichol` 'ict' drop tolerance).
 /// (1e-1 is left out: on the scaled matrix it needs a shift and 525 000 iterations on P0,
@@ -103,6 +106,8 @@ struct Sizes {
     deltas: &'static [&'static str],
     /// Extra arguments of the Figs 2–3 runs on the notched specimen.
     notched: &'static [&'static str],
+    /// Extra arguments of the timing runs of PA and PB (their first systems).
+    timing: [&'static [&'static str]; 2],
     /// Extra arguments and solver of the crack-picture runs (to failure).
     crack_p0: (&'static [&'static str], &'static str),
     crack_pa: (&'static [&'static str], &'static str),
@@ -120,6 +125,7 @@ const QUICK: Sizes = Sizes {
     sweep: None,
     deltas: &DELTA_SWEEP,
     notched: &["--cells", "40,20"],
+    timing: [REDUCED_PA, REDUCED_PB],
     crack_p0: (&["--cells", "32,32"], "direct-update"),
     crack_pa: (&["--cells", "200,25"], "direct-update"),
     crack_pb: (
@@ -137,6 +143,9 @@ const FULL: Sizes = Sizes {
     sweep: Some([REDUCED_PA, REDUCED_PB]),
     deltas: &DELTA_SWEEP,
     notched: &[],
+    // A quarter-hour per solver at most: the time ratio of two runs alone, which the
+    // pooled full-size runs of `pa` and `pb` cannot give.
+    timing: [&["--max-steps", "40"], &["--max-steps", "20"]],
     crack_p0: (&[], "direct-update"),
     crack_pa: (&[], "direct-update"),
     // 14 000 systems of 384 000 dofs to failure is days; 2 000 show the macrocrack start.
@@ -431,6 +440,7 @@ impl Repro {
             "fig2-3" => self.fig2_3(),
             "pa" => self.large("pa"),
             "pb" => self.large("pb"),
+            "timing" => self.timing(),
             _ => self.cracks(),
         }
     }
@@ -1247,6 +1257,37 @@ impl Repro {
             );
         }
         let _ = writeln!(s, "\nPaper: {}.\n", paper.scope);
+        let shared = {
+            let st = self.stats.borrow();
+            st.jobs > 1 || st.resumed > 0
+        };
+        if shared {
+            s.push_str(
+                "**These times are not for comparing solvers**: the runs went two at a time \
+                 or were continued after a kill (see the line under the title). The section \
+                 *Times of PCG and SRKS-explicit alone* below has the timed comparison.\n\n",
+            );
+        }
+        let pinned = [&pcg, &direct]
+            .into_iter()
+            .chain(main.as_ref())
+            .any(|r| r.inv.num("fragments") > 0.0);
+        if pinned {
+            let _ = write!(
+                s,
+                "**A fragment was cut loose during this run** and pinned (its particles held \
+                 by springs of their K⁰ diagonal; `/final/fragments` of a result file gives \
+                 the step and the particle count). From that system on, both iterative \
+                 solvers precondition with IC(ξ) of the pinned matrix \
+                 (`SequenceSolver::rebuild_preconditioner`); without it SRKS-explicit needed 25 \
+                 times more iterations per system after PA's pin at the paper's size. SRKS \
+                 keeps the Ritz vectors of the first system, which describe the pinned \
+                 matrix poorly, so after the pin its iterations are close to PCG's ({}); the \
+                 iteration ratio of the whole run is the lower for it. The paper's runs show \
+                 no such event.\n\n",
+                if problem == "pa" { "Fig 9" } else { "Fig 10" }
+            );
+        }
         if !sweep.is_empty()
             && sweep
                 .iter()
@@ -1357,6 +1398,79 @@ impl Repro {
             } else {
                 ""
             }
+        );
+        s
+    }
+
+    // ---------------------------------------------------------------- timing
+
+    /// PCG against SRKS-explicit (at the paper's δ) on the first systems of PA and PB,
+    /// for times to compare: with `--jobs 1` each run has the machine to itself.
+    fn timing(&self) -> String {
+        let mut s = String::from(
+            "## Times of PCG and SRKS-explicit alone: PA and PB, first systems
+
+",
+        );
+        s.push_str(
+            "The full-size runs of Tables 3 and 4 take hours and ran two at a time, beside \
+             other work, so their times are not comparable. These runs are the first \
+             systems of the same problems with the same settings; run with `--jobs 1`, \
+             each has the machine to itself. Per iteration = solve time / total iterations \
+             (it includes each system's set-up).\n\n",
+        );
+        s.push_str(
+            "| problem | solver | systems | total iterations | Ritz vectors | wall (s) | solve (s) \
+             | per iteration (ms) | iterations PCG/solver | time PCG/solver | paper: iterations | paper: time | command |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        );
+        for (i, (problem, delta, paper)) in [
+            ("pa", "1e-10", ("3.25", "2.61")),
+            ("pb", "1e-5", ("2.87", "2.20")),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let extra = self.sizes().timing[i];
+            let pb = ["--problem", problem];
+            let pcg = self.run(&pb, "pcg", extra, "timing", &format!("{problem}-pcg"));
+            let mut args = vec!["--delta", delta];
+            args.extend_from_slice(extra);
+            let srks = self.run(
+                &pb,
+                "srks-explicit",
+                &args,
+                "timing",
+                &format!("{problem}-srks-explicit"),
+            );
+            let srks_label = format!("SRKS-explicit δ = {delta}");
+            for (r, label, paper) in [(&pcg, "PCG", ("", "")), (&srks, srks_label.as_str(), paper)]
+            {
+                let row = &r.row;
+                let both = pcg.ok() && r.ok();
+                let vs_pcg = |a: f64, b: f64| if both { ratio(a, b, 2) } else { "–".into() };
+                let _ = writeln!(
+                    s,
+                    "| {} | {label} | {} | {} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} | `{}` |",
+                    problem.to_uppercase(),
+                    int(row.steps),
+                    int(row.total_iterations),
+                    int(row.ritz_vectors),
+                    row.wall_s,
+                    row.solve_s,
+                    sig4(1e3 * row.solve_s / row.total_iterations),
+                    vs_pcg(pcg.row.total_iterations, row.total_iterations),
+                    vs_pcg(pcg.row.wall_s, row.wall_s),
+                    paper.0,
+                    paper.1,
+                    r.inv.cmd
+                );
+            }
+        }
+        s.push_str(
+            "\nThe paper's ratios are over whole runs (PA to failure, PB's first 100 \
+             systems); over a run's first systems the first solve, which SRKS cannot \
+             shorten, weighs more.\n",
         );
         s
     }
