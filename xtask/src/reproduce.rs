@@ -148,8 +148,10 @@ const FULL: Sizes = Sizes {
     timing: [&["--max-steps", "40"], &["--max-steps", "20"]],
     crack_p0: (&[], "direct-update"),
     crack_pa: (&[], "direct-update"),
-    // 14 000 systems of 384 000 dofs to failure is days; 2 000 show the macrocrack start.
-    crack_pb: (&["--max-steps", "2000"], "srks-explicit"),
+    // PB to failure is some 14 000 systems of 384 000 dofs. The updated factor (867 M
+    // entries, built in 200 s) takes 1.5 s per system, SRKS-explicit 6 s: the first
+    // 1 500 systems take about 40 min.
+    crack_pb: (&["--max-steps", "1500"], "direct-update"),
 };
 
 /// The paper's Table 1: dofs, nonzeros, fill ratio (%).
