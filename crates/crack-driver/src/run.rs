@@ -245,13 +245,17 @@ pub struct RunSummary {
     pub broken_bonds: usize,
     pub failed: bool,
     pub status: String,
+    /// Iterations, solve time, largest residual: over every system of the result file,
+    /// those of an earlier invocation of a resumed run included.
     pub total_iterations: u64,
     pub first_system_iterations: u64,
     /// Recycled vectors (Ritz vectors for SRKS, directions for GIRKS) after system 0.
     pub ritz_vectors: usize,
     pub fragments: usize,
+    /// This invocation's wall time.
     pub wall_s: f64,
     pub solve_s: f64,
+    /// Preconditioner and setup time of this invocation (a resumed run rebuilds them).
     pub precond_s: f64,
     pub setup_s: f64,
     pub peak_force: f64,
@@ -660,6 +664,10 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         let f = problem.load(&state.intact);
         let info = solver.solve(&state.k, &f, None, &mut u)?;
         totals.add(&info, true);
+        // The counts are those of the whole file: the stored solves, not the replay's.
+        totals.iterations = done_steps.iter().map(|s| u64::from(s.iterations)).sum();
+        totals.solve_s = done_steps.iter().map(|s| s.solve_time).sum();
+        totals.max_rel_residual = done_steps.iter().fold(0.0, |m, s| m.max(s.rel_residual));
         for (k, s) in done_steps.iter().enumerate() {
             let fragments = state.fragments.len();
             if let Err(reason) = state.break_bond(&problem, s.broken_bond as usize, k) {

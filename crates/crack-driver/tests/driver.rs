@@ -589,7 +589,7 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
     assert!(pin + 5 < ref_steps.len(), "too few systems after the pin");
     for solver in ["pcg", "srks-explicit"] {
         let out = tmp(&format!("pa-fragment-{solver}.h5"));
-        run_with(&config, solver, &out);
+        let whole = run_with(&config, solver, &out);
         let (_, _, steps, finals) = read_results(&out).unwrap();
         assert_eq!(bonds(&steps), bonds(&ref_steps), "{solver}");
         assert_eq!(finals.fragments, ref_final.fragments, "{solver}");
@@ -616,9 +616,22 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
         let mut options = RunOptions::new(solver.parse::<SolverChoice>().unwrap(), cut.clone());
         options.resume = true;
         options.max_steps_override = Some(config.loading.max_steps);
-        run(&config, &options).unwrap();
+        let summary = run(&config, &options).unwrap();
         let (_, _, resumed, _) = read_results(&cut).unwrap();
         assert_eq!(resumed.len(), steps.len(), "{solver}");
+        // The resumed run's summary counts the whole file, as the uninterrupted run's.
+        assert_eq!(summary.steps, whole.steps, "{solver}");
+        assert_eq!(summary.total_iterations, whole.total_iterations, "{solver}");
+        assert_eq!(
+            summary.first_system_iterations, whole.first_system_iterations,
+            "{solver}"
+        );
+        assert_eq!(
+            summary.max_rel_residual.to_bits(),
+            whole.max_rel_residual.to_bits(),
+            "{solver}"
+        );
+        assert_eq!(summary.broken_bonds, whole.broken_bonds, "{solver}");
         for (k, (x, y)) in resumed.iter().zip(&steps).enumerate() {
             assert_eq!(x.broken_bond, y.broken_bond, "{solver}: step {k}");
             assert_eq!(x.force.to_bits(), y.force.to_bits(), "{solver}: step {k}");

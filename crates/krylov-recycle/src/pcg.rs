@@ -30,6 +30,7 @@
 
 use std::time::Instant;
 
+use crate::csr::CsrMatrix;
 use crate::error::SolveError;
 use crate::kernels::{Exec, positive};
 use crate::op::{LinOp, Precond};
@@ -383,6 +384,24 @@ pub(crate) fn finish(
         }),
         Err(e) => Err(e),
     }
+}
+
+/// Checks that `k` is a well-formed, finite `n × n` matrix.
+pub(crate) fn validate_matrix(k: &CsrMatrix, n: usize) -> Result<(), SolveError> {
+    for (what, got) in [("K rows", k.nrows), ("K columns", k.ncols)] {
+        if got != n {
+            return Err(SolveError::DimensionMismatch {
+                what,
+                expected: n,
+                got,
+            });
+        }
+    }
+    k.validate().map_err(SolveError::InvalidMatrix)?;
+    if let Some(index) = k.first_non_finite() {
+        return Err(SolveError::NonFinite { what: "K", index });
+    }
+    Ok(())
 }
 
 /// Checks length and finiteness of a vector.

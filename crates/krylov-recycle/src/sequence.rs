@@ -20,7 +20,8 @@ use crate::kernels::Exec;
 use crate::op::Precond;
 use crate::params::{Params, SolveInfo, StopRule, Strategy};
 use crate::pcg::{
-    CgWorkspace, DirStore, EarlyStop, Hooks, Lanczos, cg_core, check_vec, finish, true_rel_residual,
+    CgWorkspace, DirStore, EarlyStop, Hooks, Lanczos, cg_core, check_vec, finish,
+    true_rel_residual, validate_matrix,
 };
 use crate::ritz::{RitzSelection, ritz_values, select_ritz};
 use crate::srks::Projector;
@@ -157,6 +158,12 @@ impl SequenceSolver {
     /// Does nothing for the direct strategies (their factor follows `K` already) or
     /// before the first solve (which builds the factor of its own matrix).
     ///
+    /// The `λ_min(M⁻¹K)` estimate of [`solve_certified`](Self::solve_certified) belongs
+    /// to the old `M` and is dropped. `Pcg` estimates it again during the next solve,
+    /// which runs to the tolerance. The SRKS strategies take theirs from the first
+    /// system's Lanczos run only, so after a rebuild they solve every system to the
+    /// tolerance: still correct, but without the early stop.
+    ///
     /// # Errors
     /// As the first solve's factorisation ([`SolveError::InvalidMatrix`],
     /// [`SolveError::NonFinite`], [`SolveError::NotPositiveDefinite`]...); the previous
@@ -166,17 +173,7 @@ impl SequenceSolver {
         if direct || self.ic.is_none() {
             return Ok(());
         }
-        if k.nrows != self.n || k.ncols != self.n {
-            return Err(SolveError::DimensionMismatch {
-                what: "K rows",
-                expected: self.n,
-                got: k.nrows,
-            });
-        }
-        k.validate().map_err(SolveError::InvalidMatrix)?;
-        if let Some(index) = k.first_non_finite() {
-            return Err(SolveError::NonFinite { what: "K", index });
-        }
+        validate_matrix(k, self.n)?;
         let t = Instant::now();
         let ic = self.build_ic(k)?;
         let (s, attempts) = self.rebuilt_ic.unwrap_or((0.0, 0));
@@ -315,8 +312,9 @@ impl SequenceSolver {
     /// accurate for `K⁰`). The bound is an estimate, not a proof: it holds while the
     /// changes along the sequence lower `λ_min` by less than that factor. The first
     /// system is always solved to the tolerance; so is every system of a strategy
-    /// without that Ritz value (`PcgReortho`, `Girks`, the direct ones, and
-    /// `SrksAdaptive` once it has rebuilt its preconditioner).
+    /// without that Ritz value (`PcgReortho`, `Girks`, the direct ones, `SrksAdaptive`
+    /// once it has rebuilt its preconditioner, and the SRKS strategies after a
+    /// [`rebuild_preconditioner`](Self::rebuild_preconditioner)).
     ///
     /// An elastic-prediction fracture run uses it to stop once the bond with the
     /// smallest critical load factor provably cannot change.
@@ -384,14 +382,7 @@ impl SequenceSolver {
 
     fn validate(&self, k: &CsrMatrix, f: &[f64], u: &[f64]) -> Result<(), SolveError> {
         let n = k.nrows;
-        if k.ncols != n {
-            return Err(SolveError::DimensionMismatch {
-                what: "K columns",
-                expected: n,
-                got: k.ncols,
-            });
-        }
-        k.validate().map_err(SolveError::InvalidMatrix)?;
+        validate_matrix(k, n)?;
         check_vec("f", f, n)?;
         if u.len() != n {
             return Err(SolveError::DimensionMismatch {
@@ -402,9 +393,6 @@ impl SequenceSolver {
         }
         if self.params.use_initial_guess {
             check_vec("u", u, n)?;
-        }
-        if let Some(index) = k.first_non_finite() {
-            return Err(SolveError::NonFinite { what: "K", index });
         }
         Ok(())
     }

@@ -570,3 +570,50 @@ fn rebuilding_the_preconditioner_checks_its_matrix() {
     assert_eq!(info.precond_attempts, 0);
     assert!(rel_err(&u, &dense_solve(&k0, &f)) < 1e-6);
 }
+
+/// After a rebuilt preconditioner the old `λ_min(M⁻¹K⁰)` is not used for certificates:
+/// PCG solves the next system to the tolerance while it estimates the new one, then
+/// certifies again with a bound that holds; SRKS (whose estimate comes from its first
+/// system only) solves every later system to the tolerance.
+#[test]
+fn a_rebuilt_preconditioner_is_certified_only_with_its_own_estimate() {
+    let (k0, k, change) = cut_and_pin(30, 15);
+    let n = k0.nrows;
+    let f = random_vec(n, 34);
+    let exact = dense_solve(&k, &f);
+    for strategy in [Strategy::Pcg, Strategy::SrksExplicit] {
+        let mut s = SequenceSolver::new(Params {
+            strategy,
+            ..Params::default()
+        });
+        let mut u = vec![0.0; n];
+        s.solve(&k0, &f, None, &mut u).unwrap();
+        s.rebuild_preconditioner(&k).unwrap();
+        let mut changes = Some(&change[..]);
+        for system in 1..=3 {
+            u.iter_mut().for_each(|x| *x = 0.0);
+            let mut calls = 0;
+            let mut accept = |c: &Certificate<'_>| {
+                let e: Vec<f64> = c.u.iter().zip(&exact).map(|(a, b)| a - b).collect();
+                let mut ke = vec![0.0; n];
+                k.spmv(&e, &mut ke);
+                let energy = e.iter().zip(&ke).map(|(a, b)| a * b).sum::<f64>().sqrt();
+                assert!(energy <= c.energy_error, "{strategy:?} system {system}");
+                calls += 1;
+                c.iteration == 3
+            };
+            let info = s
+                .solve_certified(&k, &f, changes.take(), &mut u, &mut accept)
+                .unwrap();
+            let certifies = strategy == Strategy::Pcg && system > 1;
+            assert_eq!(
+                info.stopped_early, certifies,
+                "{strategy:?} system {system}"
+            );
+            assert_eq!(calls > 0, certifies, "{strategy:?} system {system}");
+            if !certifies {
+                assert!(info.rel_residual <= 1e-8, "{strategy:?} system {system}");
+            }
+        }
+    }
+}
