@@ -326,6 +326,7 @@ mod tests {
     /// of a finished one prints the whole file's.
     fn fake_crack() -> std::path::PathBuf {
         let path = root().join("target/xtask-run-cache-test/fake-crack.sh");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         let script = r#"#!/bin/sh
 if [ "$2" = "--resume" ]; then
   if [ "$(cat "$3")" = done ]; then
