@@ -101,8 +101,8 @@ struct Sizes {
     pa: &'static [&'static str],
     pb: &'static [&'static str],
     /// Extra arguments of the δ sweeps of PA and PB when they run on another lattice than
-    /// the comparison (`None`: the sweep runs are the comparison runs), and their δs.
-    sweep: Option<[&'static [&'static str]; 2]>,
+    /// the comparison (`None`: the sweep runs on the comparison's lattice), and their δs.
+    sweep: [Option<&'static [&'static str]>; 2],
     deltas: &'static [&'static str],
     /// Extra arguments of the Figs 2–3 runs on the notched specimen.
     notched: &'static [&'static str],
@@ -114,7 +114,7 @@ struct Sizes {
     crack_pb: (&'static [&'static str], &'static str),
 }
 
-/// The reduced PA and PB of quick mode (and of the full mode's δ sweeps).
+/// The reduced PA and PB of quick mode (and of the full mode's δ sweep of PA).
 const REDUCED_PA: &[&str] = &["--cells", "200,25", "--max-steps", "40"];
 const REDUCED_PB: &[&str] = &["--cells", "12,12,12", "--max-steps", "20"];
 
@@ -122,7 +122,7 @@ const QUICK: Sizes = Sizes {
     p0: &["--cells", "32,32", "--max-steps", "60"],
     pa: REDUCED_PA,
     pb: REDUCED_PB,
-    sweep: None,
+    sweep: [None, None],
     deltas: &DELTA_SWEEP,
     notched: &["--cells", "40,20"],
     timing: [REDUCED_PA, REDUCED_PB],
@@ -138,9 +138,10 @@ const FULL: Sizes = Sizes {
     p0: &[],
     pa: &[],
     pb: &["--max-steps", "100"],
-    // A run of PA to failure takes 1–2 h per solver here; the comparison uses the paper's
-    // best δ, and the sweep runs on the reduced lattices of quick mode.
-    sweep: Some([REDUCED_PA, REDUCED_PB]),
+    // A run of PA to failure takes 1–2 h per solver here, so its sweep runs on the reduced
+    // lattice of quick mode; one PB-100 run per δ takes 10–15 min, so its sweep has the
+    // paper's size. The comparison uses the paper's best δ.
+    sweep: [Some(REDUCED_PA), None],
     deltas: &DELTA_SWEEP,
     notched: &[],
     // A quarter-hour per solver at most: the time ratio of two runs alone, which the
@@ -737,8 +738,8 @@ impl Repro {
             let _ = writeln!(
                 s,
                 "- **Full mode** ({}): the paper's sizes; P0 and PA run to failure, PB for \
-                 its first 100 systems as in the paper; the δ sweeps of PA and PB on the \
-                 reduced lattices of quick mode.",
+                 its first 100 systems as in the paper; the δ sweep of PA on the reduced \
+                 lattice of quick mode, that of PB at the paper's size.",
                 names(&full)
             );
         }
@@ -1168,10 +1169,14 @@ impl Repro {
             } else {
                 "40×40×40 cells, first 100 systems"
             },
-            if self.sizes().sweep.is_some() {
-                "the comparison at the paper's best δ, the sweep on the reduced lattice"
-            } else {
-                "the comparison at the fastest δ"
+            match (
+                self.quick.get(),
+                self.sizes().sweep[usize::from(problem == "pb")]
+            ) {
+                (_, Some(_)) =>
+                    "the comparison at the paper's best δ, the sweep on the reduced lattice",
+                (false, None) => "the comparison at the paper's best δ",
+                (true, None) => "the comparison at the fastest δ",
             }
         );
         let pb = ["--problem", problem];
@@ -1182,10 +1187,7 @@ impl Repro {
             args.extend_from_slice(extra);
             self.run(&pb, "srks-explicit", &args, problem, &name)
         };
-        let prefix = self
-            .sizes()
-            .sweep
-            .map(|[pa, pb]| if problem == "pa" { pa } else { pb });
+        let prefix = self.sizes().sweep[usize::from(problem == "pb")];
         let main = prefix.map(|_| {
             srks(
                 paper.delta,
@@ -1208,6 +1210,10 @@ impl Repro {
             .collect();
         let best = match &main {
             Some(m) => Some((paper.delta, m)),
+            None if !self.quick.get() => sweep
+                .iter()
+                .find(|(d, _)| *d == paper.delta)
+                .map(|(d, r)| (*d, r)),
             None => sweep
                 .iter()
                 .filter(|(_, r)| r.ok())
@@ -1272,7 +1278,7 @@ impl Repro {
         }
         let pinned = [&pcg, &direct]
             .into_iter()
-            .chain(main.as_ref())
+            .chain(best.map(|(_, b)| b))
             .any(|r| r.inv.num("fragments") > 0.0);
         if pinned {
             let _ = write!(

@@ -16,17 +16,16 @@
 //! A run in progress is marked by `NAME.h5.partial` (command, code key, jobs). If it is
 //! killed (a stopped reproduction, the end of a session), the next `reproduce` that issues
 //! the same command with the same code key continues it with `crack run --resume`, which
-//! gives bit for bit the result file of an uninterrupted run. Its summary is then made of
-//! the whole file's counts (`crack run --resume` of the finished file), and its `wall_s`
-//! is the file's per-step solve times plus the last invocation's other time; it carries
-//! `"resumed":true`.
+//! gives bit for bit the result file of an uninterrupted run. Its summary is the one that
+//! invocation prints, which counts the whole file (its `wall_s` adds the stored systems'
+//! solve time to the last invocation's wall time), with `"resumed":true` added.
 
 use std::path::Path;
 use std::process::Command;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::json::{json_value, set_json_value};
+use crate::json::set_json_value;
 use crate::{root, stdout_of};
 
 /// The kept-summary store of one `reproduce` invocation.
@@ -108,12 +107,9 @@ impl RunCache {
                 .iter()
                 .map(|s| s.to_string())
                 .collect();
-            match execute(crack, &resume).and_then(|live| {
-                // The finished file's own summary: counts over every system.
-                let whole = execute(crack, &resume)?;
-                Ok(merge_resumed(&live, &whole))
-            }) {
+            match execute(crack, &resume) {
                 Ok(json) => {
+                    let json = set_json_value(&json, "resumed", "true");
                     self.store(h5, cmd, &json, jobs.max(jobs_before))?;
                     let _ = std::fs::remove_file(&marker);
                     return Ok(json);
@@ -152,43 +148,6 @@ fn summary_path(h5: &str) -> String {
 
 fn partial_path(h5: &str) -> String {
     format!("{h5}.partial")
-}
-
-/// Fields of a resumed run's summary that must describe the whole file, not the last
-/// invocation.
-const WHOLE_RUN_FIELDS: [&str; 10] = [
-    "steps",
-    "broken_bonds",
-    "failed",
-    "status",
-    "total_iterations",
-    "first_system_iterations",
-    "fragments",
-    "solve_s",
-    "peak_force",
-    "max_rel_residual",
-];
-
-/// The summary of a resumed run: `live` (the last invocation's, which knows the solver
-/// state: recycled vectors, factor size, memory) with the counts of `whole` (the finished
-/// file's), `wall_s` = the file's solve time + the last invocation's other time, and
-/// `"resumed":true`.
-fn merge_resumed(live: &str, whole: &str) -> String {
-    let mut json = live.to_string();
-    for key in WHOLE_RUN_FIELDS {
-        if let Some(v) = json_value(whole, key) {
-            json = set_json_value(&json, key, v);
-        }
-    }
-    let num = |j: &str, k: &str| json_value(j, k).and_then(|v| v.parse::<f64>().ok());
-    if let (Some(w), Some(s), Some(total)) = (
-        num(live, "wall_s"),
-        num(live, "solve_s"),
-        num(whole, "solve_s"),
-    ) {
-        json = set_json_value(&json, "wall_s", &format!("{}", total + (w - s).max(0.0)));
-    }
-    set_json_value(&json, "resumed", "true")
 }
 
 /// Runs `crack ARGS` from the workspace root: its last stdout line, or the last line of
@@ -251,6 +210,7 @@ pub(crate) fn run_all(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::json::json_value;
 
     fn cache(key: Option<&str>, reuse: bool) -> RunCache {
         RunCache {
@@ -302,39 +262,20 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_resumed_summary_counts_the_whole_file() {
-        let live = r#"{"solver":"srks-explicit","steps":120,"status":"failed: cut, at step 119","total_iterations":900,"ritz_vectors":14,"wall_s":50,"solve_s":40,"precond_nnz":7}"#;
-        let whole = r#"{"solver":"srks-explicit","steps":362,"status":"failed: cut, at step 361","total_iterations":71255,"ritz_vectors":0,"wall_s":0,"solve_s":4000,"precond_nnz":0}"#;
-        let json = merge_resumed(live, whole);
-        assert_eq!(json_value(&json, "steps"), Some("362"));
-        assert_eq!(
-            json_value(&json, "status"),
-            Some(r#""failed: cut, at step 361""#)
-        );
-        assert_eq!(json_value(&json, "total_iterations"), Some("71255"));
-        // The solver state comes from the live invocation.
-        assert_eq!(json_value(&json, "ritz_vectors"), Some("14"));
-        assert_eq!(json_value(&json, "precond_nnz"), Some("7"));
-        assert_eq!(json_value(&json, "wall_s"), Some("4010"));
-        assert_eq!(json_value(&json, "resumed"), Some("true"));
-        assert!(json.starts_with('{') && json.ends_with('}'), "{json}");
-    }
-
     /// A stand-in for `crack`: a fresh run writes "done" to its `--out` file; `--resume`
-    /// of an unfinished file finishes it and prints this invocation's counts, `--resume`
-    /// of a finished one prints the whole file's.
+    /// of an unfinished file finishes it and prints the whole file's counts; `--resume` of
+    /// a finished file fails, so that a second invocation would be seen.
     fn fake_crack() -> std::path::PathBuf {
         let path = root().join("target/xtask-run-cache-test/fake-crack.sh");
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         let script = r#"#!/bin/sh
 if [ "$2" = "--resume" ]; then
   if [ "$(cat "$3")" = done ]; then
-    echo '{"steps":9,"total_iterations":40,"ritz_vectors":0,"wall_s":0,"solve_s":20}'
-  else
-    echo done > "$3"
-    echo '{"steps":9,"total_iterations":12,"ritz_vectors":7,"wall_s":3,"solve_s":2}'
+    echo "$3 is finished" >&2
+    exit 1
   fi
+  echo done > "$3"
+  echo '{"steps":9,"total_iterations":40,"ritz_vectors":7,"wall_s":23,"solve_s":20}'
 else
   for last in "$@"; do :; done
   echo done > "$last"
@@ -371,6 +312,7 @@ fi
         assert_eq!(json_value(&json, "resumed"), Some("true"));
         assert_eq!(json_value(&json, "total_iterations"), Some("40"));
         assert_eq!(json_value(&json, "ritz_vectors"), Some("7"));
+        assert_eq!(json_value(&json, "wall_s"), Some("23"));
         assert!(!root().join(partial_path(&h5)).exists());
         assert_eq!(kept.lookup(&h5, cmd), Some((json, 2)));
 

@@ -252,7 +252,9 @@ pub struct RunSummary {
     /// Recycled vectors (Ritz vectors for SRKS, directions for GIRKS) after system 0.
     pub ritz_vectors: usize,
     pub fragments: usize,
-    /// This invocation's wall time.
+    /// Wall time of the run. For a resumed run: this invocation's, plus the stored solve
+    /// time of the systems solved before it (the earlier invocations' other time, mesh and
+    /// preconditioner set-up, is not stored).
     pub wall_s: f64,
     pub solve_s: f64,
     /// Preconditioner and setup time of this invocation (a resumed run rebuilds them).
@@ -657,6 +659,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     let mut steps = done_steps.len();
     let mut records = done_steps.len();
     let mut last_force = 0.0;
+    let stored_solve_s: f64 = done_steps.iter().map(|s| s.solve_time).sum();
 
     if !done_steps.is_empty() {
         // Rebuild the solver state exactly: system 0 first (preconditioner, recycled
@@ -666,7 +669,8 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         totals.add(&info, true);
         // The counts are those of the whole file: the stored solves, not the replay's.
         totals.iterations = done_steps.iter().map(|s| u64::from(s.iterations)).sum();
-        totals.solve_s = done_steps.iter().map(|s| s.solve_time).sum();
+        totals.solve_s = stored_solve_s;
+        totals.first_iterations = u64::from(done_steps[0].iterations);
         totals.max_rel_residual = done_steps.iter().fold(0.0, |m, s| m.max(s.rel_residual));
         for (k, s) in done_steps.iter().enumerate() {
             let fragments = state.fragments.len();
@@ -844,7 +848,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         first_system_iterations: totals.first_iterations,
         ritz_vectors: totals.recycled,
         fragments: state.fragments.len(),
-        wall_s: wall.elapsed().as_secs_f64(),
+        wall_s: stored_solve_s + wall.elapsed().as_secs_f64(),
         solve_s: totals.solve_s,
         precond_s: totals.precond_s,
         setup_s: totals.setup_s,
@@ -912,6 +916,7 @@ fn finished_summary(
     resumed: &crate::results::ResumeState,
 ) -> RunSummary {
     let steps = &resumed.steps;
+    let solve_s = steps.iter().map(|s| s.solve_time).sum();
     RunSummary {
         problem: config.problem.name.clone(),
         solver: resumed.meta.solver.clone(),
@@ -935,8 +940,8 @@ fn finished_summary(
         first_system_iterations: steps.first().map_or(0, |s| s.iterations as u64),
         ritz_vectors: 0,
         fragments: resumed.final_state.fragments.len(),
-        wall_s: 0.0,
-        solve_s: steps.iter().map(|s| s.solve_time).sum(),
+        wall_s: solve_s,
+        solve_s,
         precond_s: 0.0,
         setup_s: 0.0,
         peak_force: steps.iter().fold(0.0f64, |m, s| m.max(s.force)),

@@ -616,8 +616,23 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
         let mut options = RunOptions::new(solver.parse::<SolverChoice>().unwrap(), cut.clone());
         options.resume = true;
         options.max_steps_override = Some(config.loading.max_steps);
+        let (_, _, stored, _) = read_results(&cut).unwrap();
+        let stored_solve_s: f64 = stored.iter().map(|s| s.solve_time).sum();
         let summary = run(&config, &options).unwrap();
         let (_, _, resumed, _) = read_results(&cut).unwrap();
+        let whole_solve_s: f64 = resumed.iter().map(|s| s.solve_time).sum();
+        assert!(
+            (summary.solve_s - whole_solve_s).abs() <= 1e-9 * whole_solve_s,
+            "{solver}: solve time {} of {whole_solve_s} s",
+            summary.solve_s
+        );
+        // Its wall time holds the earlier invocation's solves and this one's.
+        let this_solve_s = whole_solve_s - stored_solve_s;
+        assert!(
+            summary.wall_s >= stored_solve_s + this_solve_s * (1.0 - 1e-9),
+            "{solver}: wall {} s, stored solves {stored_solve_s} s, this invocation's {this_solve_s} s",
+            summary.wall_s
+        );
         assert_eq!(resumed.len(), steps.len(), "{solver}");
         // The resumed run's summary counts the whole file, as the uninterrupted run's.
         assert_eq!(summary.steps, whole.steps, "{solver}");
