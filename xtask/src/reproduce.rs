@@ -1289,10 +1289,9 @@ impl Repro {
                  solvers precondition with IC(ξ) of the pinned matrix \
                  (`SequenceSolver::rebuild_preconditioner`); without it SRKS-explicit needed 25 \
                  times more iterations per system after PA's pin at the paper's size. SRKS \
-                 keeps the Ritz vectors of the first system, which describe the pinned \
-                 matrix poorly, so after the pin its iterations are close to PCG's ({}); the \
-                 iteration ratio of the whole run is the lower for it. The paper's runs show \
-                 no such event.\n\n",
+                 then drops the Ritz vectors of the first system, which describe the pinned \
+                 matrix poorly, and harvests new ones from the system after the pin, which it \
+                 solves as PCG does ({}). The paper's runs show no such event.\n\n",
                 if problem == "pa" { "Fig 9" } else { "Fig 10" }
             );
         }

@@ -404,8 +404,10 @@ impl State {
 
 /// After a fragment is pinned at `step`: an IC factor of `K⁰` cannot follow springs on
 /// so many diagonal entries (the smooth modes of `K⁰` on the fragment become stiff), so
-/// the preconditioner is rebuilt from the pinned matrix. Called at the same point of the
-/// sequence by a run and by its resumption, so both build the same factor.
+/// the preconditioner is rebuilt from the pinned matrix, and SRKS harvests new Ritz
+/// vectors from the next solve. Called at the same point of the sequence by a run and by
+/// its resumption, which also solves that next system again, so both build the same
+/// factor and the same recycled space.
 fn rebuild_preconditioner(
     solver: &mut SequenceSolver,
     k: &CsrMatrix,
@@ -672,6 +674,10 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         totals.solve_s = stored_solve_s;
         totals.first_iterations = u64::from(done_steps[0].iterations);
         totals.max_rel_residual = done_steps.iter().fold(0.0, |m, s| m.max(s.rel_residual));
+        let iterative = !matches!(
+            solver.active_strategy(),
+            Strategy::Direct | Strategy::DirectUpdate
+        );
         for (k, s) in done_steps.iter().enumerate() {
             let fragments = state.fragments.len();
             if let Err(reason) = state.break_bond(&problem, s.broken_bond as usize, k) {
@@ -679,6 +685,16 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
             }
             if state.fragments.len() > fragments {
                 rebuild_preconditioner(&mut solver, &state.k, k)?;
+                if iterative && k + 1 < done_steps.len() {
+                    // The system after a rebuild re-estimates λ_min and, for SRKS,
+                    // harvests the new Ritz vectors: solve it again, as the run did.
+                    state.ensure_load(&problem);
+                    let f = state.load.as_deref().expect("filled above");
+                    solver
+                        .solve(&state.k, f, None, &mut u)
+                        .with_context(|| format!("replaying system {}", k + 1))?;
+                    state.pending.clear();
+                }
             }
         }
         tracing::info!(steps, "resumed");

@@ -575,7 +575,9 @@ fn small_pa_with_fragment() -> RunConfig {
 /// every system after the pin used to be 6× those before it (PA at full size: 20×). The
 /// driver rebuilds the preconditioner from the pinned matrix; the crack path must stay
 /// the direct solver's, the iterations near their level before the pin, and a run
-/// resumed after the pin must rebuild the same factor (bit-identical forces).
+/// resumed after the pin must rebuild the same factor (bit-identical forces). SRKS
+/// harvests new Ritz vectors from the system after the pin, and they must deflate: from
+/// the next system on it takes fewer iterations than PCG.
 #[test]
 fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
     let config = small_pa_with_fragment();
@@ -587,6 +589,7 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
     assert!(particles >= 50, "fragment of {particles} particles");
     let pin = pin_step as usize;
     assert!(pin + 5 < ref_steps.len(), "too few systems after the pin");
+    let mut after_harvest = Vec::new();
     for solver in ["pcg", "srks-explicit"] {
         let out = tmp(&format!("pa-fragment-{solver}.h5"));
         let whole = run_with(&config, solver, &out);
@@ -599,6 +602,7 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
             2 * after <= 3 * before,
             "{solver}: up to {after} iterations per system after the pin, {before} before"
         );
+        after_harvest.push(steps[pin + 2..].iter().map(|s| s.iterations).sum::<u32>());
         for s in &steps {
             assert!(
                 s.rel_residual <= 1e-8,
@@ -653,4 +657,11 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
             assert_eq!(x.iterations, y.iterations, "{solver}: step {k}");
         }
     }
+    let [pcg, srks] = after_harvest[..] else {
+        unreachable!()
+    };
+    assert!(
+        4 * srks <= 3 * pcg,
+        "from two systems after the pin: SRKS-explicit {srks} iterations, PCG {pcg}"
+    );
 }

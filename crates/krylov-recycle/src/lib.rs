@@ -69,14 +69,15 @@
 //! diagonal. The factor of `K⁰` then gives `M⁻¹K` one large eigenvalue per smooth mode
 //! of that region, and CG slows by a factor of ten. Call
 //! [`SequenceSolver::rebuild_preconditioner`] with the new matrix after such a change.
-//! The recycled spaces are kept. On a 120 × 15 three-point-bend lattice whose crack cuts
+//! GIRKS keeps its directions; SRKS and SRKS-explicit harvest new Ritz vectors from the
+//! next solve, as from a first system. On a 120 × 15 three-point-bend lattice whose crack cuts
 //! a fragment loose at system 56 of 123, this brought PCG from 163 701 to 9 665
 //! iterations over the whole sequence.
 //!
 //! # References
-//! - L. Gavoille, A. Delaplace, C. Rey, "Iterative solvers for sequences of large
-//!   linear systems: application to a discrete model of brittle fracture", European
-//!   Journal of Computational Mechanics 18 (2009), doi:10.3166/ejcm.18.643-667.
+//! - S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace
+//!   strategy for discrete element method applied to brittle crack problems", European
+//!   Journal of Computational Mechanics 18 (2009) 647–667, doi:10.3166/EJCM.18.647-667.
 //! - Y. Saad, *Iterative Methods for Sparse Linear Systems*, 2nd ed., SIAM 2003.
 //! - Y. Saad, M. Yeung, J. Erhel, F. Guyomarc'h, SIAM J. Sci. Comput. 21 (2000).
 //! - F. Risler, C. Rey, Numer. Algorithms 23 (2000); C. Rey, F. Risler, Numer.

@@ -48,8 +48,9 @@
 //!
 //! * R. F. Boisvert, R. Pozo, K. A. Remington, "The Matrix Market Exchange Formats:
 //!   Initial Design", NIST Interagency Report 5935, 1996.
-//! * A. Gavoille, F. Delaplace, C. Rey, "Résolution de séquences de systèmes linéaires…",
-//!   European Journal of Computational Mechanics 18 (2009), section 3 (the sequences).
+//! * S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace
+//!   strategy for discrete element method applied to brittle crack problems", European
+//!   Journal of Computational Mechanics 18 (2009) 647–667, section 3 (the sequences).
 //!
 //! # Commentary
 //!

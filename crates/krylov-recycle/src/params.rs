@@ -224,8 +224,9 @@ pub struct Params {
     /// a baseline, always uses AMD). Default
     /// [`FillOrdering::Auto`]: the cheaper of AMD and METIS nested dissection.
     pub ordering: FillOrdering,
-    /// SRKS variants: memory for the Lanczos vectors of the first system (Algorithm 3
-    /// needs them to form the Ritz vectors). Past it, the Ritz pairs are those of the
+    /// SRKS variants: memory for the Lanczos vectors of the first system, and of the
+    /// first after a `rebuild_preconditioner` (Algorithm 3 needs them to form the Ritz
+    /// vectors). Past it, the Ritz pairs are those of the
     /// first `lanczos_memory_mib / (8 n)` steps. Default 2048 MiB (P0 records all its
     /// steps; a 381 000-dof system at most 704).
     pub lanczos_memory_mib: usize,

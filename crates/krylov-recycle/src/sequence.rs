@@ -143,8 +143,16 @@ impl SequenceSolver {
 
     /// Builds the IC(ξ) preconditioner of `k` now; the solves that follow use it
     /// instead of the factor of `K⁰` (its time is reported in the next
-    /// `SolveInfo::precond_s`). The recycled spaces are kept: the SRKS projector depends
-    /// on `K` and `C` only, and GIRKS directions stay valid for any preconditioner.
+    /// `SolveInfo::precond_s`). GIRKS keeps its directions, which stay valid for any
+    /// preconditioner.
+    ///
+    /// `Srks` and `SrksExplicit` drop their Ritz vectors, and the next solve harvests new
+    /// ones as the first system did: a plain PCG with the new factor whose Lanczos run
+    /// gives Ritz vectors of `M⁻¹K`. The old ones approximate eigenvectors of `M⁻¹K⁰`;
+    /// after a change this large they deflate next to nothing (PA at the paper's size:
+    /// 296 iterations per system after the pin with them, PCG 310). From the rebuild on,
+    /// these strategies therefore behave exactly as a new sequence whose first matrix is
+    /// `k`. `SrksAdaptive` keeps its space, which it refreshes by its own rule.
     ///
     /// Call it when a change makes `K` far from `K⁰` in a way an incomplete factor of
     /// `K⁰` cannot follow. The typical case is constraining many dofs at once, e.g. a
@@ -159,10 +167,9 @@ impl SequenceSolver {
     /// before the first solve (which builds the factor of its own matrix).
     ///
     /// The `λ_min(M⁻¹K)` estimate of [`solve_certified`](Self::solve_certified) belongs
-    /// to the old `M` and is dropped. `Pcg` estimates it again during the next solve,
-    /// which runs to the tolerance. The SRKS strategies take theirs from the first
-    /// system's Lanczos run only, so after a rebuild they solve every system to the
-    /// tolerance: still correct, but without the early stop.
+    /// to the old `M` and is dropped. `Pcg`, `Srks` and `SrksExplicit` estimate it again
+    /// during the next solve, which runs to the tolerance; `SrksAdaptive` solves every
+    /// later system to the tolerance: still correct, but without the early stop.
     ///
     /// # Errors
     /// As the first solve's factorisation ([`SolveError::InvalidMatrix`],
@@ -180,8 +187,12 @@ impl SequenceSolver {
         self.rebuilt_ic = Some((s + t.elapsed().as_secs_f64(), attempts + ic.attempts()));
         self.ic = Some(ic);
         self.refresh_ic = false;
-        // A new M: the Ritz value of the first system no longer describes M⁻¹K.
+        // A new M: the Ritz pairs of the first system no longer describe M⁻¹K.
         self.lambda_min = None;
+        if matches!(self.active, Strategy::Srks | Strategy::SrksExplicit) {
+            self.projector = None;
+            self.ritz = None;
+        }
         Ok(())
     }
 
@@ -261,7 +272,8 @@ impl SequenceSolver {
         }
     }
 
-    /// The Ritz analysis of the first system (SRKS strategies), once it exists.
+    /// The Ritz analysis of the first system (SRKS strategies), or of the first after a
+    /// [`rebuild_preconditioner`](Self::rebuild_preconditioner), once it exists.
     pub fn ritz(&self) -> Option<&RitzSelection> {
         self.ritz.as_ref()
     }
@@ -312,9 +324,11 @@ impl SequenceSolver {
     /// accurate for `K⁰`). The bound is an estimate, not a proof: it holds while the
     /// changes along the sequence lower `λ_min` by less than that factor. The first
     /// system is always solved to the tolerance; so is every system of a strategy
-    /// without that Ritz value (`PcgReortho`, `Girks`, the direct ones, `SrksAdaptive`
-    /// once it has rebuilt its preconditioner, and the SRKS strategies after a
-    /// [`rebuild_preconditioner`](Self::rebuild_preconditioner)).
+    /// without that Ritz value (`PcgReortho`, `Girks`, the direct ones, and `SrksAdaptive`
+    /// once it has rebuilt its preconditioner or after a
+    /// [`rebuild_preconditioner`](Self::rebuild_preconditioner)). After a rebuild, the
+    /// next system of `Pcg`, `Srks` and `SrksExplicit` is solved to the tolerance and
+    /// gives the estimate for the new preconditioner.
     ///
     /// An elastic-prediction fracture run uses it to stop once the bond with the
     /// smallest critical load factor provably cannot change.

@@ -107,7 +107,8 @@
 //!   matrix factorizations*, Math. Comp. 28:505–535 — Method C1 (the rotation formulas).
 //! * W. W. Hager (1989), *Updating the inverse of a matrix*, SIAM Review 31(2):221–239 —
 //!   the Woodbury alternative discussed above.
-//! * A. Gavoille, A. Delaplace, C. Rey (2009), EJCM 18 — the lattice fracture sequences.
+//! * S. Gavoille, A. Delaplace, C. Rey (2009), EJCM 18, 647–667 — the lattice fracture
+//!   sequences.
 //!
 //! # Example
 //! ```

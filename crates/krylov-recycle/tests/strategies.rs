@@ -503,8 +503,8 @@ fn cut_and_pin(nx: usize, ny: usize) -> (CsrMatrix, CsrMatrix, Vec<SymBlock>) {
 
 /// After a large constrained region, an IC factor of `K⁰` is a poor preconditioner;
 /// `rebuild_preconditioner` replaces it by the factor of the given matrix (the same as a
-/// new sequence starting there would build), keeps the recycled space, and the next
-/// solve reports the rebuild.
+/// new sequence starting there would build), and the next solve reports the rebuild.
+/// SRKS-explicit drops its Ritz vectors of `K⁰` and harvests new ones from that solve.
 #[test]
 fn rebuilding_the_preconditioner_after_a_pinned_region() {
     let (k0, k, change) = cut_and_pin(40, 20);
@@ -529,10 +529,19 @@ fn rebuilding_the_preconditioner_after_a_pinned_region() {
             let info = s.solve(&k, &f, Some(&change), &mut u).unwrap();
             assert!(rel_err(&u, &exact) < 1e-6, "{strategy:?} rebuild {rebuild}");
             assert_eq!(info.precond_attempts > 0, rebuild, "{strategy:?}");
-            assert_eq!(s.recycled(), recycled, "{strategy:?}: recycled space kept");
+            if rebuild && strategy == Strategy::SrksExplicit {
+                assert_eq!(
+                    info.recycled, 0,
+                    "the system after a rebuild deflates nothing"
+                );
+                assert!(s.recycled() > 0, "new Ritz vectors harvested");
+            } else {
+                assert_eq!(s.recycled(), recycled, "{strategy:?}: recycled space kept");
+            }
             iterations.push(info.iterations);
-            if rebuild && strategy == Strategy::Pcg {
-                // The same factor as a sequence that starts at the pinned matrix.
+            if rebuild {
+                // The same factor (and for SRKS the same harvest) as a sequence that
+                // starts at the pinned matrix.
                 let mut fresh = SequenceSolver::new(params.clone());
                 let mut v = vec![0.0; n];
                 let first = fresh.solve(&k, &f, None, &mut v).unwrap();
@@ -547,6 +556,57 @@ fn rebuilding_the_preconditioner_after_a_pinned_region() {
             iterations[1]
         );
     }
+}
+
+/// From a rebuild on, SRKS-explicit is a new sequence whose first matrix is the pinned
+/// one (bit for bit), and its new Ritz vectors deflate: the system after the harvest
+/// takes fewer iterations than PCG with the same rebuilt factor.
+#[test]
+fn after_a_rebuild_srks_recycles_ritz_vectors_of_the_new_matrix() {
+    let (k0, k, change) = cut_and_pin(60, 30);
+    let n = k0.nrows;
+    let (f1, f2) = (random_vec(n, 35), random_vec(n, 36));
+    // A coarse IC(ξ), so that the grounded half keeps a spectrum worth deflating.
+    let solver = |strategy| {
+        SequenceSolver::new(Params {
+            strategy,
+            xi: 0.1,
+            tol: 1e-10,
+            ..Params::default()
+        })
+    };
+    let mut s = solver(Strategy::SrksExplicit);
+    let mut u = vec![0.0; n];
+    s.solve(&k0, &f1, None, &mut u).unwrap();
+    let stale = s.kept_ritz_values().to_vec();
+    s.rebuild_preconditioner(&k).unwrap();
+    s.solve(&k, &f1, Some(&change), &mut u).unwrap();
+    assert_ne!(s.kept_ritz_values(), &stale[..], "Ritz values of K⁰ kept");
+    let second = s.solve(&k, &f2, None, &mut u).unwrap();
+    assert!(rel_err(&u, &dense_solve(&k, &f2)) < 1e-6);
+
+    let mut fresh = solver(Strategy::SrksExplicit);
+    let mut v = vec![0.0; n];
+    fresh.solve(&k, &f1, None, &mut v).unwrap();
+    let fresh_second = fresh.solve(&k, &f2, None, &mut v).unwrap();
+    assert_eq!(second.iterations, fresh_second.iterations);
+    assert_eq!(second.recycled, fresh_second.recycled);
+    assert!(u.iter().zip(&v).all(|(a, b)| a.to_bits() == b.to_bits()));
+
+    let mut pcg = solver(Strategy::Pcg);
+    pcg.solve(&k, &f1, None, &mut v).unwrap();
+    let pcg_second = pcg.solve(&k, &f2, None, &mut v).unwrap();
+    eprintln!(
+        "after the harvest: SRKS-explicit {} iterations ({} Ritz vectors), PCG {}",
+        second.iterations, second.recycled, pcg_second.iterations
+    );
+    assert!(
+        4 * second.iterations <= 3 * pcg_second.iterations,
+        "SRKS-explicit {} iterations with {} Ritz vectors, PCG {}",
+        second.iterations,
+        second.recycled,
+        pcg_second.iterations
+    );
 }
 
 #[test]
@@ -572,9 +632,9 @@ fn rebuilding_the_preconditioner_checks_its_matrix() {
 }
 
 /// After a rebuilt preconditioner the old `λ_min(M⁻¹K⁰)` is not used for certificates:
-/// PCG solves the next system to the tolerance while it estimates the new one, then
-/// certifies again with a bound that holds; SRKS (whose estimate comes from its first
-/// system only) solves every later system to the tolerance.
+/// PCG and SRKS-explicit solve the next system to the tolerance while they estimate the
+/// new one (SRKS from the Lanczos run that harvests its new Ritz vectors), then certify
+/// again with a bound that holds.
 #[test]
 fn a_rebuilt_preconditioner_is_certified_only_with_its_own_estimate() {
     let (k0, k, change) = cut_and_pin(30, 15);
@@ -605,7 +665,7 @@ fn a_rebuilt_preconditioner_is_certified_only_with_its_own_estimate() {
             let info = s
                 .solve_certified(&k, &f, changes.take(), &mut u, &mut accept)
                 .unwrap();
-            let certifies = strategy == Strategy::Pcg && system > 1;
+            let certifies = system > 1;
             assert_eq!(
                 info.stopped_early, certifies,
                 "{strategy:?} system {system}"
