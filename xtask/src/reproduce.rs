@@ -1420,10 +1420,10 @@ impl Repro {
 ",
         );
         s.push_str(
-            "The full-size runs of Tables 3 and 4 take hours and ran two at a time, beside \
-             other work, so their times are not comparable. These runs are the first \
-             systems of the same problems with the same settings; run with `--jobs 1`, \
-             each has the machine to itself. Per iteration = solve time / total iterations \
+            "The full-size runs of Tables 3 and 4 take hours; those that ran beside other \
+             runs say so under their title, and their times are not comparable. These runs \
+             are the first systems of the same problems with the same settings; run with \
+             `--jobs 1`, each has the machine to itself. Per iteration = solve time / total iterations \
              (it includes each system's set-up).\n\n",
         );
         s.push_str(
