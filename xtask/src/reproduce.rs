@@ -1423,8 +1423,8 @@ impl Repro {
             "The full-size runs of Tables 3 and 4 take hours; those that ran beside other \
              runs say so under their title, and their times are not comparable. These runs \
              are the first systems of the same problems with the same settings; run with \
-             `--jobs 1`, each has the machine to itself. Per iteration = solve time / total iterations \
-             (it includes each system's set-up).\n\n",
+             `--jobs 1`, each has the machine to itself. Per iteration = solve time / total \
+             iterations (it includes each system's set-up).\n\n",
         );
         s.push_str(
             "| problem | solver | systems | total iterations | Ritz vectors | wall (s) | solve (s) \

@@ -70,8 +70,8 @@
 //! of that region, and CG slows by a factor of ten. Call
 //! [`SequenceSolver::rebuild_preconditioner`] with the new matrix after such a change.
 //! GIRKS keeps its directions; SRKS and SRKS-explicit harvest new Ritz vectors from the
-//! next solve, as from a first system. On a 120 × 15 three-point-bend lattice whose crack cuts
-//! a fragment loose at system 56 of 123, this brought PCG from 163 701 to 9 665
+//! next solve, as from a first system. On a 120 × 15 three-point-bend lattice whose crack
+//! cuts a fragment loose at system 56 of 123, this brought PCG from 163 701 to 9 665
 //! iterations over the whole sequence.
 //!
 //! # References

@@ -596,10 +596,6 @@ fn after_a_rebuild_srks_recycles_ritz_vectors_of_the_new_matrix() {
     let mut pcg = solver(Strategy::Pcg);
     pcg.solve(&k, &f1, None, &mut v).unwrap();
     let pcg_second = pcg.solve(&k, &f2, None, &mut v).unwrap();
-    eprintln!(
-        "after the harvest: SRKS-explicit {} iterations ({} Ritz vectors), PCG {}",
-        second.iterations, second.recycled, pcg_second.iterations
-    );
     assert!(
         4 * second.iterations <= 3 * pcg_second.iterations,
         "SRKS-explicit {} iterations with {} Ritz vectors, PCG {}",
