@@ -136,11 +136,14 @@ const QUICK: Sizes = Sizes {
 
 const FULL: Sizes = Sizes {
     p0: &[],
-    pa: &[],
+    // The paper's PA run is 250 systems long. Ours fails at system 362, after a fragment is
+    // pinned at 276, an event the paper's run does not have; its whole run is the crack
+    // picture's. The first 250 systems take about an hour per solver alone.
+    pa: &["--max-steps", "250"],
     pb: &["--max-steps", "100"],
-    // A run of PA to failure takes 1–2 h per solver here, so its sweep runs on the reduced
-    // lattice of quick mode; one PB-100 run per δ takes 10–15 min, so its sweep has the
-    // paper's size. The comparison uses the paper's best δ.
+    // So one PA run per δ takes about an hour; PA's sweep runs on the reduced lattice of
+    // quick mode. One PB-100 run per δ takes 10–15 min, so its sweep has the paper's size.
+    // The comparison uses the paper's best δ.
     sweep: [Some(REDUCED_PA), None],
     deltas: &DELTA_SWEEP,
     notched: &[],
@@ -737,8 +740,8 @@ impl Repro {
         if !full.is_empty() {
             let _ = writeln!(
                 s,
-                "- **Full mode** ({}): the paper's sizes; P0 and PA run to failure, PB for \
-                 its first 100 systems as in the paper; the δ sweep of PA on the reduced \
+                "- **Full mode** ({}): the paper's sizes; P0 runs to failure, PA for its \
+                 first 250 systems and PB for its first 100, as in the paper; the δ sweep of PA on the reduced \
                  lattice of quick mode, that of PB at the paper's size.",
                 names(&full)
             );
@@ -1165,7 +1168,7 @@ impl Repro {
                     "quick mode: 12×12×12 cells, 20 systems"
                 }
             } else if problem == "pa" {
-                "800×100 cells, to failure"
+                "800×100 cells, first 250 systems, the length of the paper's run"
             } else {
                 "40×40×40 cells, first 100 systems"
             },
@@ -1179,6 +1182,14 @@ impl Repro {
                 (true, None) => "the comparison at the fastest δ",
             }
         );
+        if problem == "pa" && !self.quick.get() {
+            s.push_str(
+                "Our PA breaks at system 362, and a fragment is cut loose and pinned at system \
+                 276, an event the paper's run does not have; the comparison stops at the \
+                 paper's 250 systems. The run to failure is that of the crack picture \
+                 (*Crack pictures* below).\n\n",
+            );
+        }
         let pb = ["--problem", problem];
         let pcg = self.run(&pb, "pcg", sizes, problem, "pcg");
         let direct = self.run(&pb, "direct-update", sizes, problem, "direct-update");
