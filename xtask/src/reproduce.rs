@@ -100,8 +100,8 @@ struct Sizes {
     p0: &'static [&'static str],
     pa: &'static [&'static str],
     pb: &'static [&'static str],
-    /// Extra arguments of the δ sweeps of PA and PB when they run on another lattice than
-    /// the comparison (`None`: the sweep runs on the comparison's lattice), and their δs.
+    /// Extra arguments of the δ sweeps of PA and PB when they run on other systems than
+    /// the comparison (`None`: the sweep runs the comparison's systems), and their δs.
     sweep: [Option<&'static [&'static str]>; 2],
     deltas: &'static [&'static str],
     /// Extra arguments of the Figs 2–3 runs on the notched specimen.
@@ -114,7 +114,7 @@ struct Sizes {
     crack_pb: (&'static [&'static str], &'static str),
 }
 
-/// The reduced PA and PB of quick mode (and of the full mode's δ sweep of PA).
+/// The reduced PA and PB of quick mode.
 const REDUCED_PA: &[&str] = &["--cells", "200,25", "--max-steps", "40"];
 const REDUCED_PB: &[&str] = &["--cells", "12,12,12", "--max-steps", "20"];
 
@@ -141,10 +141,10 @@ const FULL: Sizes = Sizes {
     // picture's. The first 250 systems take about an hour per solver alone.
     pa: &["--max-steps", "250"],
     pb: &["--max-steps", "100"],
-    // So one PA run per δ takes about an hour; PA's sweep runs on the reduced lattice of
-    // quick mode. One PB-100 run per δ takes 10–15 min, so its sweep has the paper's size.
-    // The comparison uses the paper's best δ.
-    sweep: [Some(REDUCED_PA), None],
+    // So one PA run per δ takes about an hour; PA's sweep runs at the paper's size over the
+    // first 40 systems, 5–8 min per δ alone. One PB-100 run per δ takes 10–15 min, so its
+    // sweep runs the comparison's 100 systems. The comparison uses the paper's best δ.
+    sweep: [Some(&["--max-steps", "40"]), None],
     deltas: &DELTA_SWEEP,
     notched: &[],
     // A quarter-hour per solver at most: the time ratio of two runs alone, which the
@@ -741,8 +741,8 @@ impl Repro {
             let _ = writeln!(
                 s,
                 "- **Full mode** ({}): the paper's sizes; P0 runs to failure, PA for its \
-                 first 250 systems and PB for its first 100, as in the paper; the δ sweep of PA on the reduced \
-                 lattice of quick mode, that of PB at the paper's size.",
+                 first 250 systems and PB for its first 100, as in the paper; the δ sweep of PA on its first 40 systems, \
+                 that of PB on its 100.",
                 names(&full)
             );
         }
@@ -1176,8 +1176,7 @@ impl Repro {
                 self.quick.get(),
                 self.sizes().sweep[usize::from(problem == "pb")]
             ) {
-                (_, Some(_)) =>
-                    "the comparison at the paper's best δ, the sweep on the reduced lattice",
+                (_, Some(_)) => "the comparison at the paper's best δ, the sweep on a shorter run",
                 (false, None) => "the comparison at the paper's best δ",
                 (true, None) => "the comparison at the fastest δ",
             }
@@ -1206,14 +1205,14 @@ impl Repro {
                 format!("srks-explicit-delta-{}", paper.delta),
             )
         });
-        let prefix_pcg = prefix.map(|extra| self.run(&pb, "pcg", extra, problem, "pcg-reduced"));
+        let prefix_pcg = prefix.map(|extra| self.run(&pb, "pcg", extra, problem, "pcg-sweep"));
         let sweep: Vec<(&str, RunResult)> = self
             .sizes()
             .deltas
             .iter()
             .map(|d| {
                 let r = match prefix {
-                    Some(extra) => srks(d, extra, format!("srks-explicit-reduced-delta-{d}")),
+                    Some(extra) => srks(d, extra, format!("srks-explicit-sweep-delta-{d}")),
                     None => srks(d, sizes, format!("srks-explicit-delta-{d}")),
                 };
                 (*d, r)
@@ -1338,19 +1337,17 @@ impl Repro {
                 s.push_str(&solver_table_with(&[pcg, direct, main], label));
                 let _ = writeln!(
                     s,
-                    "\n### δ sweep (Fig {fig}) on the reduced lattice of quick mode (`{}`)\n\n\
-                     One run per δ at the paper's size would take about as long as the \
-                     comparison above, an hour or more each; the sweep shows the trend over δ \
-                     on the reduced problem, with PCG on the same systems as the reference.\n",
+                    "\n### δ sweep (Fig {fig}) on a shorter run (`{}`)\n\n\
+                     One run per δ over the comparison's systems would take about as long as \
+                     the comparison above, most of an hour each; the sweep runs the first \
+                     systems of the same problem, with PCG on the same systems as the \
+                     reference.\n",
                     extra.join(" ")
                 );
                 let sweep_plot = self.plot_sweep(
                     Some(&prefix_pcg),
                     &sweep,
-                    &format!(
-                        "{upper}: δ sweep on the reduced lattice ({})",
-                        extra.join(" ")
-                    ),
+                    &format!("{upper}: δ sweep ({})", extra.join(" ")),
                     &sweep_png,
                 );
                 let mut runs = vec![prefix_pcg];
