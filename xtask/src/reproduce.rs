@@ -84,6 +84,11 @@ const XI: &str = "1e-3";
 /// Ritz selection thresholds δ of the Figs 8 and 10 sweeps.
 const DELTA_SWEEP: [&str; 7] = ["1e-4", "1e-5", "1e-6", "1e-7", "1e-8", "1e-10", "1e-12"];
 
+/// δ of the fastest run of full-size PA's sweep over its first 40 systems (session 10),
+/// which full mode also runs over the comparison's systems. Fixed rather than taken from
+/// the sweep, so that what runs does not depend on earlier timings.
+const PA_SWEEP_FASTEST: &str = "1e-8";
+
 /// Monotonic increments of Figs 2–3, in units of the first critical load factor.
 const FINE_INCREMENT: &str = "0.02";
 const COARSE_INCREMENT: &str = "0.5";
@@ -1205,6 +1210,13 @@ impl Repro {
                 format!("srks-explicit-delta-{}", paper.delta),
             )
         });
+        let fastest = (problem == "pa" && prefix.is_some()).then(|| {
+            srks(
+                PA_SWEEP_FASTEST,
+                sizes,
+                format!("srks-explicit-delta-{PA_SWEEP_FASTEST}"),
+            )
+        });
         let prefix_pcg = prefix.map(|extra| self.run(&pb, "pcg", extra, problem, "pcg-sweep"));
         let sweep: Vec<(&str, RunResult)> = self
             .sizes()
@@ -1334,7 +1346,17 @@ impl Repro {
         match (prefix, main, prefix_pcg) {
             (Some(extra), Some(main), Some(prefix_pcg)) => {
                 s.push_str("### Every run\n\n");
-                s.push_str(&solver_table_with(&[pcg, direct, main], label));
+                if fastest.is_some() {
+                    let _ = writeln!(
+                        s,
+                        "The last row is SRKS-explicit at δ = {PA_SWEEP_FASTEST}, the fastest δ \
+                         of the sweep below (fixed in the code from an earlier run of it); the \
+                         table above has the paper's δ.\n"
+                    );
+                }
+                let mut runs = vec![pcg, direct, main];
+                runs.extend(fastest);
+                s.push_str(&solver_table_with(&runs, label));
                 let _ = writeln!(
                     s,
                     "\n### δ sweep (Fig {fig}) on a shorter run (`{}`)\n\n\
