@@ -746,8 +746,8 @@ impl Repro {
             let _ = writeln!(
                 s,
                 "- **Full mode** ({}): the paper's sizes; P0 runs to failure, PA for its \
-                 first 250 systems and PB for its first 100, as in the paper; the δ sweep of PA on its first 40 systems, \
-                 that of PB on its 100.",
+                 first 250 systems and PB for its first 100, as in the paper; the δ sweep \
+                 of PA on its first 40 systems, that of PB on its 100.",
                 names(&full)
             );
         }
@@ -1186,7 +1186,8 @@ impl Repro {
                 (true, None) => "the comparison at the fastest δ",
             }
         );
-        if problem == "pa" && !self.quick.get() {
+        let full_pa = problem == "pa" && !self.quick.get();
+        if full_pa {
             s.push_str(
                 "Our PA breaks at system 362, and a fragment is cut loose and pinned at system \
                  276, an event the paper's run does not have; the comparison stops at the \
@@ -1210,7 +1211,7 @@ impl Repro {
                 format!("srks-explicit-delta-{}", paper.delta),
             )
         });
-        let fastest = (problem == "pa" && prefix.is_some()).then(|| {
+        let fastest = full_pa.then(|| {
             srks(
                 PA_SWEEP_FASTEST,
                 sizes,
