@@ -5,19 +5,16 @@
 //! 5), i.e. `4·n_dof²` entries. The matrix is stored in CSR with **both triangles** (full
 //! symmetric storage), restricted to the free dofs of a [`DofMap`], columns sorted in
 //! every row. Its pattern is that of *all* bonds of the model, intact or not: a broken
-//! bond leaves explicit zeros (or round-off) so [`apply_change`] can update values in
-//! place and a symbolic factorisation or preconditioner pattern stays valid.
+//! bond leaves explicit zeros (or round-off) so [`CsrMatrix::add_sym_block`] can update
+//! values in place and a symbolic factorisation or preconditioner pattern stays valid.
 //!
 //! Assembly walks particles in order; row `(p, a)` holds the blocks of `p`'s neighbours
 //! and of `p` itself in increasing particle order, so the work is O(nnz) with no search
 //! and no sort.
 
 use crate::element::local_dofs;
-use crate::{BeamModel, DofMap, ElementChange};
-use sprs::CsMatI;
-
-/// Free-dof CSR matrix type produced by [`assemble`].
-pub type StiffnessMatrix = CsMatI<f64, u32, usize>;
+use crate::{BeamModel, DofMap};
+use cholesky_updown::{CsrMatrix, SymBlock};
 
 #[track_caller]
 fn check_sizes(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) {
@@ -59,11 +56,11 @@ fn check_sizes(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) {
 /// let dofs = DofMap::new(2, 2, &[])?;
 /// let k = assemble(&model, &dofs, &[false]); // bond broken: explicit zeros
 /// assert_eq!(k.nnz(), full_nnz(&model));
-/// assert!(k.data().iter().all(|&v| v == 0.0));
+/// assert!(k.values.iter().all(|&v| v == 0.0));
 /// # Ok::<(), FemError>(())
 /// ```
 #[track_caller]
-pub fn assemble(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> StiffnessMatrix {
+pub fn assemble(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> CsrMatrix {
     check_sizes(model, dofmap, intact);
     let dofs = local_dofs(model.dim());
     let dpp = dofs.len();
@@ -142,7 +139,13 @@ pub fn assemble(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> Stiffnes
         }
     }
     debug_assert_eq!(indices.len(), nnz);
-    CsMatI::new((dofmap.n_free, dofmap.n_free), indptr, indices, data)
+    CsrMatrix {
+        nrows: dofmap.n_free,
+        ncols: dofmap.n_free,
+        row_ptr: indptr,
+        col_idx: indices,
+        values: data,
+    }
 }
 
 /// Number of stored entries of the full (all dofs, no Dirichlet) symmetric matrix:
@@ -154,49 +157,6 @@ pub fn full_nnz(model: &BeamModel) -> usize {
         .sum()
 }
 
-/// Positions in `matrix.data()` of the entries of `change`, row-major like
-/// `change.block` (binary search in each row, O(m²·log(row length))).
-///
-/// # Panics
-///
-/// If a dof pair of `change` is not in the pattern of `matrix`.
-#[track_caller]
-pub fn change_positions(matrix: &StiffnessMatrix, change: &ElementChange) -> Vec<usize> {
-    let indptr = matrix.indptr();
-    let indptr = indptr.raw_storage();
-    let indices = matrix.indices();
-    let mut positions = Vec::with_capacity(change.dofs.len() * change.dofs.len());
-    for &r in &change.dofs {
-        let start = indptr[r as usize];
-        let row = &indices[start..indptr[r as usize + 1]];
-        for &c in &change.dofs {
-            match row.binary_search(&c) {
-                Ok(pos) => positions.push(start + pos),
-                Err(_) => panic!("entry ({r}, {c}) is not in the stiffness pattern"),
-            }
-        }
-    }
-    positions
-}
-
-/// Adds `change` to `matrix` in place (`K ← K + Lᵀ B L`), finding each entry by binary
-/// search in its row; the pattern is never modified.
-///
-/// # Panics
-///
-/// If a dof pair of `change` is not in the pattern of `matrix` (the change does not belong
-/// to this matrix) or `block.len() != dofs.len()²`.
-#[track_caller]
-pub fn apply_change(matrix: &mut StiffnessMatrix, change: &ElementChange) {
-    let m = change.dofs.len();
-    assert_eq!(change.block.len(), m * m, "change block has the wrong size");
-    let positions = change_positions(matrix, change);
-    let data = matrix.data_mut();
-    for (&pos, &v) in positions.iter().zip(&change.block) {
-        data[pos] += v;
-    }
-}
-
 /// The change of the free-dof stiffness when bond `bond` is removed:
 /// `ΔK = −L_ijᵀ K_ij L_ij` restricted to the free dofs (paper section 2.2.2, step 5).
 /// `dofs` are increasing (particle i's free dofs, then j's); `block` is row-major.
@@ -205,7 +165,7 @@ pub fn apply_change(matrix: &mut StiffnessMatrix, change: &ElementChange) {
 ///
 /// If `bond >= n_bonds` or `dofmap` does not match the model.
 #[track_caller]
-pub fn bond_removal(model: &BeamModel, dofmap: &DofMap, bond: usize) -> ElementChange {
+pub fn bond_removal(model: &BeamModel, dofmap: &DofMap, bond: usize) -> SymBlock {
     assert_eq!(
         dofmap.n_dofs(),
         model.n_dofs(),
@@ -229,7 +189,7 @@ pub fn bond_removal(model: &BeamModel, dofmap: &DofMap, bond: usize) -> ElementC
             block.push(-ke[r * m + c]);
         }
     }
-    ElementChange { dofs, block }
+    SymBlock { dofs, block }
 }
 
 /// Global dofs of an element (i's then j's), padded to 12.

@@ -51,7 +51,6 @@
 //!   Meth. Engng 50, 1759–1775 (the same calibration idea for regular beam lattices).
 
 use crate::assembly::{assemble, element_forces, load_vector};
-use crate::direct::solve_spd;
 use crate::{BeamModel, DofMap, FemError, Material, Prescribed, full_displacement};
 use lattice_mesh::{Face, Lattice};
 
@@ -144,7 +143,10 @@ pub fn uniaxial_tension(lattice: &Lattice, material: &Material) -> Result<Tensio
     let intact = vec![true; model.n_bonds()];
     let k = assemble(&model, &dofs, &intact);
     let f = load_vector(&model, &dofs, &intact);
-    let u_free = solve_spd(&k, &f)?;
+    let mut u_free = f;
+    cholesky_updown::UpdatableCholesky::new(&k)
+        .and_then(|mut chol| chol.solve_in_place(&mut u_free))
+        .map_err(|e| FemError::Solver(e.to_string()))?;
     let u = full_displacement(&dofs, &u_free, 1.0);
 
     // Reaction on the top face: Σ over the top particles of (K u) along the axis.

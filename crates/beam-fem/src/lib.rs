@@ -8,13 +8,14 @@
 //!   ([`element`], sections in [`section`]);
 //! * a [`DofMap`] eliminating prescribed dofs ([`dirichlet`]);
 //! * the free-dof stiffness in CSR with a pattern that never changes when bonds break,
-//!   the unit elastic load `f = −K_fp·u_p`, and the [`ElementChange`] of a bond removal
-//!   (paper section 2.2.2, step 5) ([`assembly`]);
+//!   the unit elastic load `f = −K_fp·u_p`, and the [`SymBlock`] change of a bond removal
+//!   (paper section 2.2.2, step 5) ([`assembly`]); the matrix and change types are
+//!   those of [`cholesky_updown`], which the solvers read;
 //! * bond strains and relative rotations, the breaking criterion of eq. \[1\] and the
 //!   elastic-prediction search `α_min` (paper section 2.2.2, step 3) ([`criterion`]);
 //! * a calibration of `(E_b, inertia_factor)` against macroscopic `(E, ν)` from a
-//!   simulated uniaxial tension test ([`calibration`]), using a sparse Cholesky solve
-//!   ([`direct`]).
+//!   simulated uniaxial tension test ([`calibration`]), using the sparse Cholesky factor of
+//!   [`cholesky_updown`].
 //!
 //! Dof order per particle: 2D `(ux, uy, θz)`, 3D `(ux, uy, uz, θx, θy, θz)`; the global
 //! dof of local dof `a` of particle `p` is `p·dpp + a`.
@@ -57,7 +58,7 @@
 //! let dofs = DofMap::new(lattice.len(), 2, &bc)?;
 //! let intact = vec![true; lattice.bonds.len()];
 //! let k = assemble(&model, &dofs, &intact);
-//! assert_eq!(k.rows(), 2); // uy and θz of particle 1
+//! assert_eq!(k.nrows, 2); // uy and θz of particle 1
 //! let f = load_vector(&model, &dofs, &intact);
 //! assert!(f.iter().all(|v| v.abs() < 1e-15)); // axial pull: no transverse load
 //! # Ok::<(), beam_fem::FemError>(())
@@ -79,16 +80,13 @@ use serde::{Deserialize, Serialize};
 pub mod assembly;
 pub mod calibration;
 pub mod criterion;
-pub mod direct;
 pub mod dirichlet;
 pub mod element;
 pub mod model;
 pub mod section;
 
-pub use assembly::{
-    StiffnessMatrix, apply_change, assemble, bond_removal, change_positions, element_forces,
-    full_nnz, load_vector,
-};
+pub use assembly::{assemble, bond_removal, element_forces, full_nnz, load_vector};
+pub use cholesky_updown::{CsrMatrix, SymBlock};
 pub use criterion::{
     BondKinematics, CriterionMode, KinematicSensitivity, PaperCriterion, bond_kinematics,
     bond_kinematics_free, critical_factors, kinematic_sensitivity,
@@ -163,15 +161,6 @@ pub struct DofMap {
     /// Prescribed value per global dof (0 for free dofs).
     pub prescribed_value: Vec<f64>,
     pub n_free: usize,
-}
-
-/// The explicit change of the free-dof stiffness when one bond is removed:
-/// `K_new = K_old + Lᵀ B L` with `B = block` (row-major, `dofs.len()²`, symmetric,
-/// negative semi-definite for a removal) on the free dofs `dofs` (prescribed dofs omitted).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ElementChange {
-    pub dofs: Vec<u32>,
-    pub block: Vec<f64>,
 }
 
 /// A pluggable breaking rule evaluated from the bond's strain and relative rotation.

@@ -3,18 +3,18 @@
 
 mod common;
 
-use beam_fem::direct::{Cholesky, solve_spd};
 use beam_fem::*;
+use cholesky_updown::{UpdatableCholesky, UpdownError};
 use common::*;
 use lattice_mesh::{BoxSpec, Face, Lattice, generate};
 
-fn dense_of(k: &StiffnessMatrix) -> Vec<Vec<f64>> {
-    let mut d = vec![vec![0.0; k.cols()]; k.rows()];
-    for (r, row) in k.outer_iterator().enumerate() {
-        let idx = row.indices();
+fn dense_of(k: &CsrMatrix) -> Vec<Vec<f64>> {
+    let mut d = vec![vec![0.0; k.ncols]; k.nrows];
+    for (r, row) in d.iter_mut().enumerate() {
+        let (idx, vals) = k.row(r);
         assert!(idx.windows(2).all(|w| w[0] < w[1]), "row {r} not sorted");
-        for (c, &v) in row.iter() {
-            d[r][c] = v;
+        for (&c, &v) in idx.iter().zip(vals) {
+            row[c as usize] = v;
         }
     }
     d
@@ -108,17 +108,23 @@ fn removal_in_place_equals_reassembly() {
         let dofs = DofMap::new(lattice.len(), dim, &some_bc(lattice.len(), dpp)).unwrap();
         let mut intact = vec![true; model.n_bonds()];
         let mut k = assemble(&model, &dofs, &intact);
-        let scale = k.data().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let scale = k.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for b in [0, model.n_bonds() / 2, model.n_bonds() - 1] {
             let before = k.clone();
             let change = bond_removal(&model, &dofs, b);
             assert!(change.dofs.windows(2).all(|w| w[0] < w[1]));
-            let positions = change_positions(&k, &change);
-            apply_change(&mut k, &change);
+            let positions: Vec<usize> = change
+                .dofs
+                .iter()
+                .flat_map(|&r| change.dofs.iter().map(move |&c| (r, c)))
+                .map(|(r, c)| k.find(r as usize, c as usize).expect("in the pattern"))
+                .collect();
+            k.add_sym_block(&change)
+                .expect("a removal stays in the pattern");
             intact[b] = false;
             let fresh = assemble(&model, &dofs, &intact);
-            assert_eq!(fresh.indices(), k.indices(), "pattern changed");
-            for (x, y) in fresh.data().iter().zip(k.data()) {
+            assert_eq!(fresh.col_idx, k.col_idx, "pattern changed");
+            for (x, y) in fresh.values.iter().zip(&k.values) {
                 assert!(
                     (x - y).abs() <= 1e-13 * scale,
                     "dim {dim} bond {b}: {x} vs {y}"
@@ -128,11 +134,11 @@ fn removal_in_place_equals_reassembly() {
             let mut touched = vec![false; k.nnz()];
             for (&pos, &v) in positions.iter().zip(&change.block) {
                 touched[pos] = true;
-                assert!((k.data()[pos] - before.data()[pos] - v).abs() <= 1e-15 * scale);
+                assert!((k.values[pos] - before.values[pos] - v).abs() <= 1e-15 * scale);
             }
             for (pos, t) in touched.iter().enumerate() {
                 if !t {
-                    assert_eq!(k.data()[pos], before.data()[pos]);
+                    assert_eq!(k.values[pos], before.values[pos]);
                 }
             }
         }
@@ -143,7 +149,7 @@ fn removal_in_place_equals_reassembly() {
                 let (gi, gj) = (e.i as usize * dpp + a, e.j as usize * dpp + c);
                 if let (Some(r), Some(cc)) = (dofs.free_index[gi], dofs.free_index[gj]) {
                     let fresh = assemble(&model, &dofs, &intact);
-                    assert_eq!(*fresh.get(r as usize, cc as usize).unwrap(), 0.0);
+                    assert_eq!(fresh.get(r as usize, cc as usize).unwrap(), 0.0);
                 }
             }
         }
@@ -242,17 +248,15 @@ fn dirichlet_stiffness_is_spd_and_solution_is_balanced() {
         let dofs = DofMap::new(lattice.len(), dim, &clamp_bottom(&lattice, 1e-3)).unwrap();
         let intact = vec![true; model.n_bonds()];
         let k = assemble(&model, &dofs, &intact);
-        let chol = Cholesky::new(&k).expect("K after Dirichlet conditions must be SPD");
+        let mut chol =
+            UpdatableCholesky::new(&k).expect("K after Dirichlet conditions must be SPD");
         let f = load_vector(&model, &dofs, &intact);
         let mut u = f.clone();
-        chol.solve_in_place(&mut u);
+        chol.solve_in_place(&mut u).unwrap();
         // Residual of the free equations.
-        let mut r = f.clone();
-        for (row, vec) in k.outer_iterator().enumerate() {
-            for (c, &v) in vec.iter() {
-                r[row] -= v * u[c];
-            }
-        }
+        let mut ku = vec![0.0; f.len()];
+        k.spmv(&u, &mut ku);
+        let r: Vec<f64> = f.iter().zip(&ku).map(|(a, b)| a - b).collect();
         let fmax = f.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         assert!(r.iter().all(|x| x.abs() <= 1e-9 * fmax));
     }
@@ -265,8 +269,8 @@ fn mechanism_is_reported_not_spd() {
     let dofs = DofMap::new(lattice.len(), 2, &[]).unwrap();
     let k = assemble(&model, &dofs, &vec![true; model.n_bonds()]);
     assert!(matches!(
-        solve_spd(&k, &vec![0.0; dofs.n_free]),
-        Err(FemError::Solver(_))
+        UpdatableCholesky::new(&k),
+        Err(UpdownError::NotPositiveDefinite { .. })
     ));
 }
 
@@ -279,7 +283,7 @@ fn critical_factor_search() {
     let mut intact = vec![true; model.n_bonds()];
     intact[5] = false;
     let k = assemble(&model, &dofs, &intact);
-    let u = solve_spd(&k, &load_vector(&model, &dofs, &intact)).unwrap();
+    let u = solve_spd(&k, &load_vector(&model, &dofs, &intact));
     for mode in [CriterionMode::Exact, CriterionMode::Linear] {
         let crit = PaperCriterion::from_material(&mat, mode);
         let (b, lambda) = critical_factors(&model, &dofs, &u, &intact, &crit).unwrap();

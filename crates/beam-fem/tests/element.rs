@@ -3,7 +3,6 @@
 
 mod common;
 
-use beam_fem::direct::solve_spd;
 use beam_fem::{BeamModel, DofMap, Prescribed, assemble};
 use common::*;
 use faer::{Mat, Side};
@@ -149,7 +148,7 @@ fn cantilever(
     for a in 0..dpp {
         rhs[dofs.free_index[n * dpp + a].unwrap() as usize] = load[a];
     }
-    let u = solve_spd(&k, &rhs).unwrap();
+    let u = solve_spd(&k, &rhs);
     (0..dpp)
         .map(|a| u[dofs.free_index[n * dpp + a].unwrap() as usize])
         .collect()

@@ -124,18 +124,9 @@ impl Problem {
         })
     }
 
-    /// Free-dof stiffness of the bonds marked intact, in the solver's CSR type.
+    /// Free-dof stiffness of the bonds marked intact.
     pub fn stiffness(&self, intact: &[bool]) -> CsrMatrix {
-        let k = beam_fem::assemble(&self.model, &self.dofmap, intact);
-        let (nrows, ncols) = (k.rows(), k.cols());
-        let (row_ptr, col_idx, values) = k.into_raw_storage();
-        CsrMatrix {
-            nrows,
-            ncols,
-            row_ptr,
-            col_idx,
-            values,
-        }
+        beam_fem::assemble(&self.model, &self.dofmap, intact)
     }
 
     /// The unit elastic load f^el = −K_fp u_p of the intact bonds.
@@ -155,11 +146,7 @@ impl Problem {
 
     /// The explicit stiffness change when bond `b` breaks, on free dofs.
     pub fn removal(&self, b: usize) -> SymBlock {
-        let c = beam_fem::bond_removal(&self.model, &self.dofmap, b);
-        SymBlock {
-            dofs: c.dofs,
-            block: c.block,
-        }
+        beam_fem::bond_removal(&self.model, &self.dofmap, b)
     }
 
     /// The breakable intact bond with the smallest critical load factor under the

@@ -70,12 +70,12 @@
 
 #[cfg(doc)]
 use crate::Strategy;
-use crate::csr::{CsrMatrix, SymBlock};
 use crate::kernels::Exec;
 use crate::params::{AdaptiveParams, SolveInfo};
 use crate::pcg::Lanczos;
 use crate::ritz::select_ritz;
 use crate::srks::{Projector, ritz_rows};
+use cholesky_updown::{CsrMatrix, SymBlock};
 
 /// Between-system state of the adaptive rules.
 #[derive(Debug, Clone, Default)]

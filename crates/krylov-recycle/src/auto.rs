@@ -4,7 +4,7 @@
 //! symbolic analysis of `K` alone — no numeric work is done to decide.
 //!
 //! # The rule
-//! The pattern is analysed as [`crate::updown`] would (`Params::ordering`, by default the
+//! The pattern is analysed as [`cholesky_updown`] would (`Params::ordering`, by default the
 //! cheaper of AMD and METIS nested dissection; supernodal), which
 //! gives, per supernode of width `w` with `h` rows below it, the exact factor size
 //! `nnz(L) = Σ w(w+1)/2 + w·h` and column counts `c = w − i + h`, `i < w`.
@@ -48,11 +48,11 @@
 
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 
-use crate::csr::CsrMatrix;
-use crate::ordering::{Analysis, FillOrdering};
 #[cfg(doc)]
 use crate::params::AutoParams;
 use crate::params::{Params, Strategy};
+use cholesky_updown::CsrMatrix;
+use cholesky_updown::ordering::{Analysis, FillOrdering};
 
 /// What the symbolic analysis says about the Cholesky factor of a pattern.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -68,7 +68,7 @@ pub struct FactorEstimate {
 }
 
 /// Symbolic supernodal analysis of the pattern of `k` with `ordering` (see
-/// [`crate::ordering`]).
+/// [`cholesky_updown::ordering`]).
 ///
 /// # Errors
 /// A message when METIS or faer's analysis fails (index overflow, out of memory).
@@ -84,7 +84,7 @@ fn estimate_with_analysis(
     let n = k.nrows;
     // A symmetric pattern: the CSR rows are the columns of the same matrix.
     let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
-    let a = crate::ordering::analyse(n, &k.row_ptr, &row_idx, ordering)?;
+    let a = cholesky_updown::ordering::analyse(n, &k.row_ptr, &row_idx, ordering)?;
     let len_val = a.symbolic.len_val();
     let SymbolicCholeskyRaw::Supernodal(s) = a.symbolic.raw() else {
         return Err("faer returned a simplicial analysis".into());

@@ -15,8 +15,8 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 
-use crate::csr::CsrMatrix;
 use crate::error::SolveError;
+use cholesky_updown::CsrMatrix;
 
 /// A sparse Cholesky factorisation reused along a sequence of matrices with one pattern.
 pub struct DirectSolver {

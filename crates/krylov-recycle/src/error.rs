@@ -45,19 +45,4 @@ pub enum SolveError {
     },
 }
 
-/// Why matrix data were rejected or a change could not be applied.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
-pub enum MatrixError {
-    /// Array lengths are inconsistent with the declared shape.
-    #[error("invalid CSR structure: {0}")]
-    Structure(String),
-    /// Column indices of a row are not strictly increasing or out of range.
-    #[error("row {row}: column indices not strictly increasing or out of range")]
-    UnsortedRow { row: usize },
-    /// A [`SymBlock`](crate::SymBlock) touches an entry outside the fixed pattern.
-    #[error("entry ({row}, {col}) is not in the sparsity pattern")]
-    NotInPattern { row: usize, col: usize },
-    /// A [`SymBlock`](crate::SymBlock) is malformed.
-    #[error("invalid block: {0}")]
-    InvalidBlock(String),
-}
+pub use cholesky_updown::MatrixError;

@@ -46,11 +46,11 @@
 //!   linear systems", Math. Comp. 34 (1980) 473–497, doi:10.2307/2006097.
 //! - Y. Saad, *Iterative Methods for Sparse Linear Systems*, 2nd ed., SIAM 2003, §10.4.
 
-use crate::csr::CsrMatrix;
 use crate::error::SolveError;
 use crate::kernels::positive;
 use crate::op::Precond;
-use crate::simd::prefetch_entries;
+use cholesky_updown::CsrMatrix;
+use cholesky_updown::simd::prefetch_entries;
 
 const NONE: u32 = u32::MAX;
 /// How far ahead (in entries of L) the triangular solves prefetch, as the SpMV does.

@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use crate::csr::CsrMatrix;
+use cholesky_updown::CsrMatrix;
 
 /// Maximum number of blocks of a reduction (the block sums live on the stack).
 const MAX_BLOCKS: usize = 256;
@@ -44,10 +44,10 @@ pub fn positive(x: f64) -> bool {
     x > 0.0
 }
 
-crate::simd::multiversion!(fn dot_seq[](x: &[f64], y: &[f64]) -> f64 = dot_seq_body[]);
+cholesky_updown::multiversion!(fn dot_seq[](x: &[f64], y: &[f64]) -> f64 = dot_seq_body[]);
 
 /// Sequential dot product of one block, four-way unrolled (fixed order); called through
-/// `dot_seq`, compiled for the CPU's vector width ([`crate::simd`]).
+/// `dot_seq`, compiled for the CPU's vector width ([`cholesky_updown::simd`]).
 #[inline(always)]
 fn dot_seq_body(x: &[f64], y: &[f64]) -> f64 {
     let m = x.len().min(y.len()) / 4 * 4;
@@ -56,7 +56,7 @@ fn dot_seq_body(x: &[f64], y: &[f64]) -> f64 {
     dot_finish(s, &x[m..], &y[m..])
 }
 
-crate::simd::multiversion!(fn dot_lanes[](s: &mut [f64; 4], x: &[f64], y: &[f64]) = dot_lanes_body[]);
+cholesky_updown::multiversion!(fn dot_lanes[](s: &mut [f64; 4], x: &[f64], y: &[f64]) = dot_lanes_body[]);
 
 /// The body of [`dot_seq_body`] on a stretch whose length is a multiple of 4: entry `k`
 /// goes into the partial sum `s[k mod 4]`. A dot product split into such stretches
@@ -82,7 +82,7 @@ fn dot_finish(s: [f64; 4], xr: &[f64], yr: &[f64]) -> f64 {
     t
 }
 
-crate::simd::multiversion!(fn accumulate[](acc: &mut [f64], c: f64, row: &[f64]) = accumulate_body[]);
+cholesky_updown::multiversion!(fn accumulate[](acc: &mut [f64], c: f64, row: &[f64]) = accumulate_body[]);
 
 /// `acc += c · row` (through `accumulate`, like `dot_seq`).
 #[inline(always)]
@@ -152,7 +152,7 @@ unsafe fn spmv_rows_avx2(a: &CsrMatrix, row0: usize, x: &[f64], y: &mut [f64]) {
             x.len()
         );
         let m = cols.len() / 4 * 4;
-        crate::simd::prefetch_entries(&a.values, &a.col_idx, lo + PF, hi + PF);
+        cholesky_updown::simd::prefetch_entries(&a.values, &a.col_idx, lo + PF, hi + PF);
         let mut acc = _mm256_setzero_pd();
         for q in (0..m).step_by(4) {
             // SAFETY: q + 4 <= m <= cols.len() = vals.len(); every gathered column is
@@ -348,7 +348,7 @@ impl Exec {
                         } else {
                             start + n + c + DOT_PF - len
                         };
-                        crate::simd::prefetch(rows, ahead, ahead + DOT_STRETCH);
+                        cholesky_updown::simd::prefetch(rows, ahead, ahead + DOT_STRETCH);
                         let e = (c + DOT_STRETCH).min(m);
                         dot_lanes(&mut lanes, &seg[c..e], &xs[c..e]);
                     }

@@ -10,15 +10,17 @@
 //! | `Srks` | Algorithms 2–3, §3.3.1 | converged Ritz vectors `C` of the first system |
 //! | `SrksExplicit` | §3.3.2 | idem, with `CᵀK`, `CᵀKC` updated from the changes |
 //! | `Direct` | — | the symbolic Cholesky analysis |
-//! | `DirectUpdate` | — | the Cholesky factor, up/downdated by the changes ([`updown`]) |
+//! | `DirectUpdate` | — | the Cholesky factor, up/downdated by the changes ([`cholesky_updown`]) |
 //! | `SrksAdaptive` | beyond §3.2 | `SrksExplicit`, plus Ritz vectors of later systems, the last solutions, IC rebuilds ([`adaptive`]) |
 //! | `Auto` | — | `DirectUpdate` or `SrksAdaptive`, chosen from the symbolic factor ([`auto`]) |
 //!
 //! [`SequenceSolver`] keeps that state between calls; every solve reports (in
 //! [`SolveInfo`]) the iterations, the residual history, the *true* final relative
 //! residual `‖f − Ku‖/‖f‖` and the time split between preconditioner, projector set-up
-//! and iterations. The building blocks are public too: [`CsrMatrix`] with in-place
-//! symmetric updates, the [`LinOp`]/[`Precond`] traits, [`ic::IncompleteCholesky`], the
+//! and iterations. The matrix and change types, [`CsrMatrix`] (with in-place symmetric
+//! updates) and [`SymBlock`], come from [`cholesky_updown`], which also holds the
+//! updatable sparse Cholesky factor, and are re-exported here. The building blocks are
+//! public too: the [`LinOp`]/[`Precond`] traits, [`ic::IncompleteCholesky`], the
 //! generic [`pcg::pcg`] and [`direct::DirectSolver`]. Kernels run on `Params::threads`
 //! threads with results identical bit for bit to one thread ([`kernels`]).
 //!
@@ -85,11 +87,8 @@
 //! - T. A. Manteuffel, Math. Comp. 34 (1980); C.-J. Lin, J. J. Moré, SIAM J. Sci.
 //!   Comput. 21 (1999).
 
-mod simd;
-
 pub mod adaptive;
 pub mod auto;
-pub mod csr;
 pub mod direct;
 pub mod error;
 pub mod girks;
@@ -97,22 +96,19 @@ pub mod ic;
 pub mod kernels;
 pub mod mtx;
 pub mod op;
-pub mod ordering;
 pub mod params;
 pub mod pcg;
 pub mod reortho;
 pub mod ritz;
 pub mod sequence;
 pub mod srks;
-pub mod updown;
 
-pub use csr::{CsrMatrix, SymBlock};
+pub use cholesky_updown::{self, CsrMatrix, FillOrdering, MatrixError, SymBlock};
 pub use direct::DirectSolver;
-pub use error::{MatrixError, SolveError};
+pub use error::SolveError;
 pub use ic::{IcParams, IncompleteCholesky};
 pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};
-pub use ordering::FillOrdering;
 pub use params::{AdaptiveParams, AutoParams, Params, SolveInfo, StopRule, Strategy};
 pub use pcg::CgWorkspace;
 pub use sequence::{Certificate, SequenceSolver};

@@ -5,8 +5,8 @@
 //! Modelled on faer's `matrix_free::LinOp` / `Precond`, without the workspace argument:
 //! every operator here is a plain SpMV.
 
-use crate::csr::CsrMatrix;
 use crate::kernels::Exec;
+use cholesky_updown::CsrMatrix;
 
 /// A square linear operator `y = A x`.
 pub trait LinOp {
@@ -51,7 +51,9 @@ impl LinOp for CsrMatrix {
         self.nrows
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
-        self.spmv(x, y)
+        assert_eq!(x.len(), self.ncols, "x has the wrong length");
+        assert_eq!(y.len(), self.nrows, "y has the wrong length");
+        crate::kernels::spmv_rows(self, 0, x, y)
     }
     fn apply_exec(&self, x: &[f64], y: &mut [f64], exec: &Exec) {
         exec.spmv(self, x, y)

@@ -1,7 +1,7 @@
 //! Solver parameters ([`Params`], [`Strategy`], [`StopRule`], [`AdaptiveParams`],
 //! [`AutoParams`]) and the per-solve report ([`SolveInfo`]).
 
-use crate::ordering::FillOrdering;
+use cholesky_updown::ordering::FillOrdering;
 
 /// Which algorithm the sequence solver runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -21,7 +21,7 @@ pub enum Strategy {
     /// Sparse Cholesky (faer), symbolic analysis once, numeric factorisation per system.
     Direct,
     /// Sparse Cholesky of the first matrix, then each explicit change absorbed by a sparse
-    /// rank-k up/downdate of the factor ([`crate::updown`]); refactorises only when no
+    /// rank-k up/downdate of the factor ([`cholesky_updown`]); refactorises only when no
     /// change is given, an update fails, or a change has so many blocks that absorbing
     /// them is expected to cost more than a factorisation (Davis & Hager 1999). A step
     /// with one change block and the same `f` as the last is solved as `u ← u −
@@ -203,7 +203,7 @@ pub struct Params {
     /// Worker threads for SpMV / projector / reductions; results are identical bit for
     /// bit whatever the count (fixed chunking, fixed reduction order). The incomplete
     /// Cholesky and its triangular solves are sequential. `DirectUpdate` gives them to
-    /// its factor ([`crate::updown::UpdownParams::threads`]: factorisation, update
+    /// its factor ([`cholesky_updown::UpdownParams::threads`]: factorisation, update
     /// sweep, backward solve). Default `1`.
     pub threads: usize,
     /// `SrksExplicit`: recompute `CᵀK` and `CᵀKC` from `K` on the `e`-th system after the

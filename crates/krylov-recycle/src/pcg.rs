@@ -30,12 +30,12 @@
 
 use std::time::Instant;
 
-use crate::csr::CsrMatrix;
 use crate::error::SolveError;
 use crate::kernels::{Exec, positive};
 use crate::op::{LinOp, Precond};
 use crate::params::{Params, SolveInfo, StopRule};
 pub(crate) use crate::reortho::DirStore;
+use cholesky_updown::CsrMatrix;
 
 /// Vectors reused by every solve of dimension `n`.
 #[derive(Debug, Clone, Default)]

@@ -11,7 +11,6 @@
 use std::time::Instant;
 
 use crate::adaptive::AdaptiveState;
-use crate::csr::{CsrMatrix, SymBlock};
 use crate::direct::DirectSolver;
 use crate::error::SolveError;
 use crate::girks::GirksBasis;
@@ -25,7 +24,8 @@ use crate::pcg::{
 };
 use crate::ritz::{RitzSelection, ritz_values, select_ritz};
 use crate::srks::Projector;
-use crate::updown::{UpdatableCholesky, UpdownError, UpdownParams};
+use cholesky_updown::{CsrMatrix, SymBlock};
+use cholesky_updown::{UpdatableCholesky, UpdownError, UpdownParams};
 
 type Observer = Box<dyn FnMut(usize, f64) + Send>;
 
@@ -61,7 +61,7 @@ pub struct SequenceSolver {
     last_u: Vec<f64>,
     last_f: Vec<f64>,
     /// A symbolic analysis for the next `DirectUpdate` factorisation.
-    analysis: Option<crate::ordering::Analysis>,
+    analysis: Option<cholesky_updown::ordering::Analysis>,
 }
 
 /// What the test of [`SequenceSolver::solve_certified`] sees after each iteration.
@@ -240,7 +240,7 @@ impl SequenceSolver {
     /// the caller ran [`crate::auto::decide`] itself to log the choice), so that it is
     /// not repeated. It is checked against the matrix's pattern and ignored if it does
     /// not match.
-    pub fn reuse_analysis(&mut self, analysis: crate::ordering::Analysis) {
+    pub fn reuse_analysis(&mut self, analysis: cholesky_updown::ordering::Analysis) {
         self.analysis = Some(analysis);
     }
 

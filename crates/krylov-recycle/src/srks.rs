@@ -45,10 +45,10 @@
 //! - C. Rey, F. Risler (1998), P. Gosselet, C. Rey (2002): see [`crate::ritz`].
 //! - Gavoille, Delaplace, Rey, EJCM 18 (2009), Algorithms 2–3, §3.3.1–3.3.2.
 
-use crate::csr::{CsrMatrix, SymBlock};
 use crate::kernels::Exec;
 use crate::pcg::{Lanczos, ZCorrection};
 use crate::ritz::RitzSelection;
+use cholesky_updown::{CsrMatrix, SymBlock};
 
 /// The augmented-CG projector state.
 #[derive(Debug, Clone, Default)]

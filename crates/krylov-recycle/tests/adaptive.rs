@@ -13,7 +13,7 @@
 //! stays below 1e-6), so `κ·tol` bounds the error by ~1e-2 in the worst case; 1e-5 is
 //! the measured worst error times ten.
 
-use krylov_recycle::updown::synthetic::{self, Lattice2d};
+use cholesky_updown::synthetic::{self, Network2d};
 use krylov_recycle::{
     AdaptiveParams, AutoParams, CsrMatrix, DirectSolver, Params, SequenceSolver, SolveInfo,
     Strategy, SymBlock,
@@ -35,8 +35,8 @@ impl Rng {
 }
 
 /// The lattice, the load and, per system after the first, the removed element indices.
-fn crack_sequence() -> (Lattice2d, Vec<f64>, Vec<Vec<usize>>) {
-    let lat = synthetic::beam_lattice_2d(NX, NY, 7);
+fn crack_sequence() -> (Network2d, Vec<f64>, Vec<Vec<usize>>) {
+    let lat = synthetic::spring_network_2d(NX, NY, 7);
     let nx = NX;
     let mid = NY / 2;
     let find = |a: usize, b: usize| lat.ends.iter().position(|&e| e == [a, b]);
@@ -201,7 +201,7 @@ fn auto_picks_direct_update_on_a_small_2d_lattice() {
 
 #[test]
 fn auto_decision_names_the_ordering_it_analysed() {
-    let lat = synthetic::beam_lattice_2d(12, 10, 3);
+    let lat = synthetic::spring_network_2d(12, 10, 3);
     let d = krylov_recycle::auto::decide(&lat.matrix, &Params::default());
     assert_eq!(d.strategy, Strategy::DirectUpdate, "{}", d.reason);
     assert_ne!(d.ordering, krylov_recycle::FillOrdering::Auto);
@@ -214,7 +214,7 @@ fn auto_decision_names_the_ordering_it_analysed() {
 
 #[test]
 fn auto_picks_krylov_under_a_tiny_memory_budget() {
-    let lat = synthetic::beam_lattice_2d(12, 10, 3);
+    let lat = synthetic::spring_network_2d(12, 10, 3);
     let k = &lat.matrix;
     let f = vec![1.0; k.nrows];
     let mut solver = SequenceSolver::new(Params {
@@ -242,7 +242,7 @@ fn auto_picks_krylov_under_a_tiny_memory_budget() {
     assert_eq!(info.strategy, Some(Strategy::SrksAdaptive));
     assert!(info.rel_residual <= 1e-8);
     // A new sequence (other dimension) chooses again.
-    let lat2 = synthetic::beam_lattice_2d(5, 4, 3);
+    let lat2 = synthetic::spring_network_2d(5, 4, 3);
     let mut u2 = vec![0.0; lat2.matrix.nrows];
     let f2 = vec![1.0; lat2.matrix.nrows];
     solver.solve(&lat2.matrix, &f2, None, &mut u2).unwrap();

@@ -286,3 +286,15 @@ pub fn dense_full(model: &beam_fem::BeamModel, intact: &[bool]) -> Vec<Vec<f64>>
     }
     k
 }
+
+/// `K⁻¹ rhs` with a sparse Cholesky factor (the direct reference solve of the tests).
+///
+/// # Panics
+/// If `k` is not SPD.
+pub fn solve_spd(k: &beam_fem::CsrMatrix, rhs: &[f64]) -> Vec<f64> {
+    let mut x = rhs.to_vec();
+    cholesky_updown::UpdatableCholesky::new(k)
+        .and_then(|mut chol| chol.solve_in_place(&mut x))
+        .expect("the matrix must be SPD");
+    x
+}

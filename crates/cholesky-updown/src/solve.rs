@@ -28,7 +28,7 @@
 //!   adds into the ancestors' rows from both sides of a split, so it stays sequential.)
 //! * The reach of a set of rows in the elimination tree is the union of their paths to
 //!   the root; in the supernodal tree the parent of `s` is the supernode holding the first
-//!   row of its pattern (the pattern is closed along the tree, [`super::kernel::Layout`]).
+//!   row of its pattern (the pattern is closed along the tree, [`crate::sweep::Layout`]).
 //!   Parents have larger indices than children, so visiting the reach in increasing order
 //!   is a topological order.
 //!
@@ -45,7 +45,7 @@ use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::{Accum, MatMut, MatRef, Par};
 
-use super::kernel::{Layout, Shared};
+use crate::sweep::{Layout, Shared};
 
 /// Supernodes with at least this many columns go through faer's dense kernels.
 pub(super) const DENSE_COLS: usize = 32;
@@ -536,8 +536,8 @@ pub(super) fn forward_sparse(
 
 #[cfg(test)]
 mod tests {
-    use super::super::{UpdatableCholesky, synthetic};
     use super::*;
+    use crate::{UpdatableCholesky, synthetic};
     use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 
     fn sym(
@@ -597,7 +597,7 @@ mod tests {
     /// kernel and faer's dense kernels both run, and the solve must still match faer's.
     #[test]
     fn both_kernels_run_and_match_faer() {
-        let lat = synthetic::beam_lattice_2d(40, 40, 7);
+        let lat = synthetic::spring_network_2d(40, 40, 7);
         let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
         let sy = sym(&chol.symbolic);
         let widths: Vec<usize> = (0..sy.n_supernodes())
@@ -625,7 +625,7 @@ mod tests {
     /// the union of the tree paths of the rows.
     #[test]
     fn sparse_forward_is_full_forward_on_the_union_of_paths() {
-        let lat = synthetic::beam_lattice_2d(30, 25, 12);
+        let lat = synthetic::spring_network_2d(30, 25, 12);
         let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
         let n = chol.n;
         let cases: [&[usize]; 4] = [

@@ -7,7 +7,22 @@
 //! (SpMV) use the full matrix; the incomplete Cholesky reads the upper part of each row
 //! (equivalently the lower part of each column).
 
-use crate::error::MatrixError;
+/// Why matrix data were rejected or a change could not be applied.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum MatrixError {
+    /// Array lengths are inconsistent with the declared shape.
+    #[error("invalid CSR structure: {0}")]
+    Structure(String),
+    /// Column indices of a row are not strictly increasing or out of range.
+    #[error("row {row}: column indices not strictly increasing or out of range")]
+    UnsortedRow { row: usize },
+    /// A [`SymBlock`] touches an entry outside the fixed pattern.
+    #[error("entry ({row}, {col}) is not in the sparsity pattern")]
+    NotInPattern { row: usize, col: usize },
+    /// A [`SymBlock`] is malformed.
+    #[error("invalid block: {0}")]
+    InvalidBlock(String),
+}
 
 /// Sparse matrix in compressed sparse row form with `u32` column indices; symmetric
 /// matrices store both triangles.
@@ -134,7 +149,7 @@ impl CsrMatrix {
     /// If an index is out of range.
     ///
     /// ```
-    /// use krylov_recycle::CsrMatrix;
+    /// use cholesky_updown::CsrMatrix;
     /// let a = CsrMatrix::from_triplets(2, 2, &[(0, 0, 2.0), (0, 1, -1.0), (1, 0, -1.0), (1, 1, 2.0), (1, 1, 1.0)]);
     /// assert_eq!(a.get(1, 1), Some(3.0));
     /// ```
@@ -296,7 +311,7 @@ impl CsrMatrix {
     /// [`MatrixError::NotInPattern`] when an entry is outside the fixed pattern.
     ///
     /// ```
-    /// use krylov_recycle::{CsrMatrix, SymBlock};
+    /// use cholesky_updown::{CsrMatrix, SymBlock};
     /// let mut a = CsrMatrix::from_triplets(2, 2, &[(0, 0, 2.0), (0, 1, -1.0), (1, 0, -1.0), (1, 1, 2.0)]);
     /// // Remove the spring between dofs 0 and 1.
     /// a.add_sym_block(&SymBlock::new(vec![0, 1], vec![-1.0, 1.0, 1.0, -1.0])).unwrap();
@@ -347,7 +362,8 @@ impl CsrMatrix {
         )
     }
 
-    /// `y = A x`, sequential. See [`crate::kernels::Exec::spmv`] for the threaded version.
+    /// `y = A x`, sequential, one plain sum per row in column order (a reference; solvers
+    /// use their own blocked and threaded kernels).
     ///
     /// # Panics
     /// On length mismatch.
@@ -355,7 +371,14 @@ impl CsrMatrix {
     pub fn spmv(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.ncols);
         assert_eq!(y.len(), self.nrows);
-        crate::kernels::spmv_rows(self, 0, x, y);
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (cols, vals) = self.row(i);
+            *yi = cols
+                .iter()
+                .zip(vals)
+                .map(|(&c, &v)| v * x[c as usize])
+                .sum();
+        }
     }
 }
 

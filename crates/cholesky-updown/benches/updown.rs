@@ -1,22 +1,22 @@
-//! Updatable Cholesky on a 240 267-dof synthetic 2D beam lattice (nnz(K) = 5.0 M):
+//! Updatable Cholesky on a 240 267-dof synthetic 2D spring network (nnz(K) = 5.0 M):
 //! factor (`new`), numeric refactor, one solve (faer's supernodal solve and ours on the
-//! same factor), one solve with the 6 dofs of one beam as right-hand side, and one beam
+//! same factor), one solve with the 6 dofs of one spring as right-hand side, and one spring
 //! removal absorbed in the factor. After the criterion groups, a per-step summary prints
 //! the medians (the three solves interleaved in one loop, so their ratios are measured
 //! under the same load) and the deliverable ratio `(update + solve) / (refactor + solve)`,
 //! also with the sparse correction `u ← u − K_new⁻¹ (ΔK u)` in place of the solve, plus
 //! the drift of the updated factor after 100 successive removals.
 //!
-//! `cargo bench -p krylov-recycle --bench updown`
+//! `cargo bench -p cholesky-updown --bench updown`
 //! (`UPDOWN_N=100` for a quick 100 × 100 run.)
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+use cholesky_updown::CsrMatrix;
+use cholesky_updown::UpdatableCholesky;
+use cholesky_updown::synthetic::{self, Network2d};
 use criterion::{Criterion, criterion_group};
-use krylov_recycle::CsrMatrix;
-use krylov_recycle::updown::UpdatableCholesky;
-use krylov_recycle::updown::synthetic::{self, Lattice2d};
 
 fn side() -> usize {
     std::env::var("UPDOWN_N")
@@ -25,12 +25,12 @@ fn side() -> usize {
         .unwrap_or(283)
 }
 
-fn lattice() -> Lattice2d {
-    synthetic::beam_lattice_2d(side(), side(), 2009)
+fn lattice() -> Network2d {
+    synthetic::spring_network_2d(side(), side(), 2009)
 }
 
 /// Interior beams (6 × 6 blocks) spread over the lattice, chosen by a fixed stride.
-fn beams(lat: &Lattice2d, count: usize) -> Vec<usize> {
+fn beams(lat: &Network2d, count: usize) -> Vec<usize> {
     let six: Vec<usize> = (0..lat.elements.len())
         .filter(|&e| lat.elements[e].dofs.len() == 6)
         .collect();
@@ -79,7 +79,7 @@ fn bench(c: &mut Criterion) {
     // where the beam sits in the tree.
     let values: Vec<f64> = (0..6).map(|i| 1.0 + i as f64).collect();
     let mut next = 0;
-    g.bench_function("solve_sparse (6 dofs of one beam)", |bch| {
+    g.bench_function("solve_sparse (6 dofs of one spring)", |bch| {
         bch.iter(|| {
             let e = &lat.elements[list[next % list.len()]];
             next += 1;
@@ -137,7 +137,7 @@ fn time_cpu<T>(f: impl FnOnce() -> T) -> (T, f64, Option<f64>) {
 }
 
 /// Per-step costs of a removal sequence, and the drift after 100 successive removals.
-fn summary(lat: &Lattice2d) {
+fn summary(lat: &Network2d) {
     let mut k: CsrMatrix = lat.matrix.clone();
     let n = k.nrows;
     let b = rhs(n);
@@ -218,7 +218,7 @@ fn summary(lat: &Lattice2d) {
         m_faer / m_solve
     );
     println!(
-        "  solve_sparse (6 dofs of one beam, same rounds) median {m_sparse:.4} s = {:.2} own solve; forward reach median {} supernodes / {} entries of L ({:.1} % of nnz(L))",
+        "  solve_sparse (6 dofs of one spring, same rounds) median {m_sparse:.4} s = {:.2} own solve; forward reach median {} supernodes / {} entries of L ({:.1} % of nnz(L))",
         m_sparse / m_solve,
         median(reach_s),
         median(reach_e.clone()),

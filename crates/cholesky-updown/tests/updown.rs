@@ -10,12 +10,12 @@
 //! The own supernodal solves are compared with faer's solve *on the same factor*, where
 //! only the summation order differs: relative 1e-12.
 
+use cholesky_updown::synthetic::{self, Network2d};
+use cholesky_updown::{CsrMatrix, FillOrdering, SymBlock};
+use cholesky_updown::{UpdatableCholesky, UpdownError, UpdownParams};
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, MatMut, Side};
-use krylov_recycle::updown::synthetic::{self, Lattice2d};
-use krylov_recycle::updown::{UpdatableCholesky, UpdownError, UpdownParams};
-use krylov_recycle::{CsrMatrix, FillOrdering, SymBlock};
 
 /// xorshift64*: a seeded generator so the tests need no rand API.
 struct Rng(u64);
@@ -110,8 +110,8 @@ fn solve(chol: &mut UpdatableCholesky, b: &[f64]) -> Vec<f64> {
 }
 
 /// Whether every node is still connected to the clamp through unbroken elements: then
-/// the beam frame is stable and K is SPD.
-fn connected(lat: &Lattice2d, alive: &[bool]) -> bool {
+/// the network is stable and K is SPD.
+fn connected(lat: &Network2d, alive: &[bool]) -> bool {
     let mut adj = vec![Vec::new(); lat.n_nodes];
     for (e, &[a, b]) in lat.ends.iter().enumerate() {
         if alive[e] {
@@ -133,7 +133,7 @@ fn connected(lat: &Lattice2d, alive: &[bool]) -> bool {
 }
 
 /// Picks a random element whose removal keeps the lattice connected to the clamp.
-fn pick_removal(lat: &Lattice2d, alive: &mut [bool], rng: &mut Rng) -> usize {
+fn pick_removal(lat: &Network2d, alive: &mut [bool], rng: &mut Rng) -> usize {
     loop {
         let e = rng.below(alive.len());
         if !alive[e] {
@@ -172,7 +172,7 @@ fn many_removals_match_fresh_factor_with_nested_dissection() {
 }
 
 fn many_removals_match_fresh_factor_with(ordering: FillOrdering) {
-    let lat = synthetic::beam_lattice_2d(24, 20, 3);
+    let lat = synthetic::spring_network_2d(24, 20, 3);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut rng = Rng(0x1234_5678);
@@ -207,12 +207,16 @@ fn many_removals_match_fresh_factor_with(ordering: FillOrdering) {
         }
     }
     assert_eq!(chol.stats().updates_since_refactor, 60);
-    assert_eq!(chol.stats().rank_since_refactor % 3, 0, "beams have rank 3");
+    assert_eq!(
+        chol.stats().rank_since_refactor % 3,
+        0,
+        "springs have rank 3"
+    );
 }
 
 #[test]
 fn factor_equals_dense_cholesky_of_permuted_matrix() {
-    let lat = synthetic::beam_lattice_2d(7, 6, 11);
+    let lat = synthetic::spring_network_2d(7, 6, 11);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut chol = UpdatableCholesky::new(&k).unwrap();
@@ -250,7 +254,7 @@ fn factor_equals_dense_cholesky_of_permuted_matrix() {
 
 #[test]
 fn solve_matches_dense_solve_small() {
-    let lat = synthetic::beam_lattice_2d(5, 4, 5);
+    let lat = synthetic::spring_network_2d(5, 4, 5);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut chol = UpdatableCholesky::new(&k).unwrap();
@@ -274,7 +278,7 @@ fn solve_matches_dense_solve_small() {
 
 #[test]
 fn remove_then_readd_restores_solution() {
-    let lat = synthetic::beam_lattice_2d(12, 10, 2);
+    let lat = synthetic::spring_network_2d(12, 10, 2);
     let k = lat.matrix.clone();
     let n = k.nrows;
     let mut chol = UpdatableCholesky::new(&k).unwrap();
@@ -290,11 +294,11 @@ fn remove_then_readd_restores_solution() {
     assert!(err <= 1e-10, "after removing and re-adding: {err:e}");
 }
 
-/// Removing every beam of one node leaves it floating: the last removal must be refused
+/// Removing every spring of one node leaves it floating: the last removal must be refused
 /// with a pivot of that node, and the factor must be the one before the call.
 #[test]
 fn disconnecting_removal_is_refused_and_rolled_back() {
-    let lat = synthetic::beam_lattice_2d(8, 8, 4);
+    let lat = synthetic::spring_network_2d(8, 8, 4);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let node = 4 * 8 + 3; // interior node
@@ -344,8 +348,8 @@ fn disconnecting_removal_is_refused_and_rolled_back() {
     assert!(rel_err(&solve(&mut chol, &b), &before) <= 1e-10);
 }
 
-/// Ten times the removal of beam 30: leaves `K` indefinite.
-fn indefinite_removal(lat: &Lattice2d) -> SymBlock {
+/// Ten times the removal of spring 30: leaves `K` indefinite.
+fn indefinite_removal(lat: &Network2d) -> SymBlock {
     let mut change = synthetic::removal(&lat.elements[30]);
     change.block.iter_mut().for_each(|v| *v *= 10.0);
     change
@@ -353,7 +357,7 @@ fn indefinite_removal(lat: &Lattice2d) -> SymBlock {
 
 #[test]
 fn indefinite_downdate_is_an_error_not_nan() {
-    let lat = synthetic::beam_lattice_2d(8, 8, 6);
+    let lat = synthetic::spring_network_2d(8, 8, 6);
     let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
     let change = indefinite_removal(&lat);
     assert!(matches!(
@@ -370,7 +374,7 @@ fn indefinite_downdate_is_an_error_not_nan() {
 
 #[test]
 fn refused_downdate_without_rollback_leaves_no_factor_until_refactor() {
-    let lat = synthetic::beam_lattice_2d(8, 8, 6);
+    let lat = synthetic::spring_network_2d(8, 8, 6);
     let params = UpdownParams {
         rollback: false,
         ..UpdownParams::default()
@@ -399,7 +403,7 @@ fn refused_downdate_without_rollback_leaves_no_factor_until_refactor() {
 
 #[test]
 fn input_errors() {
-    let lat = synthetic::beam_lattice_2d(6, 5, 8);
+    let lat = synthetic::spring_network_2d(6, 5, 8);
     let n = lat.matrix.nrows;
     let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
     assert!(matches!(
@@ -461,7 +465,7 @@ fn input_errors() {
 
 #[test]
 fn refactor_with_new_pattern_and_stats() {
-    let lat = synthetic::beam_lattice_2d(10, 9, 9);
+    let lat = synthetic::spring_network_2d(10, 9, 9);
     let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
     let st = chol.stats().clone();
     assert_eq!(st.n, lat.matrix.nrows);
@@ -470,7 +474,7 @@ fn refactor_with_new_pattern_and_stats() {
     assert_eq!(chol.stats().updates_since_refactor, 1);
     assert!(chol.stats().last_update_columns > 0);
     // A different (smaller) system: the symbolic analysis is redone.
-    let small = synthetic::beam_lattice_2d(4, 3, 1);
+    let small = synthetic::spring_network_2d(4, 3, 1);
     chol.refactor(&small.matrix).unwrap();
     assert_eq!(chol.n(), small.matrix.nrows);
     assert_eq!(chol.stats().updates_since_refactor, 0);
@@ -482,9 +486,9 @@ fn refactor_with_new_pattern_and_stats() {
     assert!(err <= 1e-10);
 }
 
-/// A random symmetric 9 × 9 block with eigenvalues `lambda` on the 9 dofs of a lattice
+/// A random symmetric 9 × 9 block with eigenvalues `lambda` on the 9 dofs of a network
 /// triangle (three mutually coupled nodes).
-fn triangle_block(lat: &Lattice2d, lambda: &[f64; 9], rng: &mut Rng) -> SymBlock {
+fn triangle_block(lat: &Network2d, lambda: &[f64; 9], rng: &mut Rng) -> SymBlock {
     // Free nodes 0, 1 and nx + 1 of the first free row: edges (0,1), (1, nx+1), (0, nx+1).
     let free_nx = lat.clamped.iter().filter(|&&c| c).count();
     let nodes = [0, 1, free_nx + 1];
@@ -520,7 +524,7 @@ fn triangle_block(lat: &Lattice2d, lambda: &[f64; 9], rng: &mut Rng) -> SymBlock
 /// still roll back the earlier ones.
 #[test]
 fn rank_nine_change_in_chunks_and_rollback() {
-    let lat = synthetic::beam_lattice_2d(9, 7, 21);
+    let lat = synthetic::spring_network_2d(9, 7, 21);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut rng = Rng(2024);
@@ -562,7 +566,7 @@ fn solve_faer(chol: &mut UpdatableCholesky, b: &[f64]) -> Vec<f64> {
 #[test]
 fn own_solve_matches_faer_solve_to_round_off() {
     for (nx, ny, seed) in [(5, 4, 5), (24, 20, 3), (45, 40, 17)] {
-        let lat = synthetic::beam_lattice_2d(nx, ny, seed);
+        let lat = synthetic::spring_network_2d(nx, ny, seed);
         let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
         let n = lat.matrix.nrows;
         let mut rng = Rng(seed ^ 0xABCD);
@@ -582,11 +586,11 @@ fn own_solve_matches_faer_solve_to_round_off() {
     }
 }
 
-/// Sparse right-hand sides against a dense solve: the dofs of one beam (one tree path),
+/// Sparse right-hand sides against a dense solve: the dofs of one spring (one tree path),
 /// dofs of distant nodes (a union of paths), a repeated dof, and no dof at all.
 #[test]
 fn sparse_rhs_solve_matches_dense_solve() {
-    let lat = synthetic::beam_lattice_2d(7, 6, 11);
+    let lat = synthetic::spring_network_2d(7, 6, 11);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut chol = UpdatableCholesky::new(&k).unwrap();
@@ -627,10 +631,10 @@ fn sparse_rhs_solve_matches_dense_solve() {
 }
 
 /// `u ← u − K_new⁻¹ (ΔK u)` after each update carries the solution through a removal
-/// sequence; the forward pass of one beam reads a fraction of L.
+/// sequence; the forward pass of one spring reads a fraction of L.
 #[test]
 fn solve_change_tracks_a_removal_sequence() {
-    let lat = synthetic::beam_lattice_2d(24, 20, 3);
+    let lat = synthetic::spring_network_2d(24, 20, 3);
     let mut k = lat.matrix.clone();
     let n = k.nrows;
     let mut rng = Rng(77);
@@ -657,13 +661,13 @@ fn solve_change_tracks_a_removal_sequence() {
     let median = fractions[fractions.len() / 2];
     assert!(
         median < 0.5,
-        "forward pass of one beam reads a median {median} of L"
+        "forward pass of one spring reads a median {median} of L"
     );
 }
 
 #[test]
 fn sparse_solve_input_errors() {
-    let lat = synthetic::beam_lattice_2d(6, 5, 8);
+    let lat = synthetic::spring_network_2d(6, 5, 8);
     let n = lat.matrix.nrows;
     let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
     let mut x = vec![0.0; n];
@@ -707,7 +711,7 @@ fn sparse_solve_input_errors() {
 #[test]
 fn fused_update_and_solve_matches_the_two_calls() {
     for ordering in [FillOrdering::Amd, FillOrdering::NestedDissection] {
-        let lat = synthetic::beam_lattice_2d(20, 16, 5);
+        let lat = synthetic::spring_network_2d(20, 16, 5);
         let mut k = lat.matrix.clone();
         let n = k.nrows;
         let params = UpdownParams {
@@ -744,7 +748,7 @@ fn fused_update_and_solve_matches_the_two_calls() {
 
 #[test]
 fn fused_update_refused_leaves_u_unchanged() {
-    let lat = synthetic::beam_lattice_2d(8, 8, 6);
+    let lat = synthetic::spring_network_2d(8, 8, 6);
     let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
     let b = vec![1.0; lat.matrix.nrows];
     let mut u = solve(&mut chol, &b);
@@ -770,7 +774,7 @@ fn fused_update_refused_leaves_u_unchanged() {
 #[test]
 fn threads_give_bitwise_the_same_factor_updates_and_solves() {
     for ordering in [FillOrdering::Amd, FillOrdering::NestedDissection] {
-        let lat = synthetic::beam_lattice_2d(90, 80, 8);
+        let lat = synthetic::spring_network_2d(90, 80, 8);
         let k = lat.matrix.clone();
         let n = k.nrows;
         let params = |threads| UpdownParams {
@@ -829,13 +833,13 @@ fn threads_give_bitwise_the_same_factor_updates_and_solves() {
 /// and ignored.
 #[test]
 fn a_reused_analysis_gives_the_same_factor_and_a_foreign_one_is_ignored() {
-    use krylov_recycle::ordering;
+    use cholesky_updown::ordering;
     let analyse = |k: &CsrMatrix, o| {
         let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
         ordering::analyse(k.nrows, &k.row_ptr, &row_idx, o).unwrap()
     };
-    let k = synthetic::beam_lattice_2d(20, 18, 4).matrix;
-    let other = synthetic::beam_lattice_2d(18, 20, 4).matrix;
+    let k = synthetic::spring_network_2d(20, 18, 4).matrix;
+    let other = synthetic::spring_network_2d(18, 20, 4).matrix;
     assert_eq!(k.nrows, other.nrows, "same size, other pattern");
     for o in [FillOrdering::Amd, FillOrdering::NestedDissection] {
         let params = UpdownParams {

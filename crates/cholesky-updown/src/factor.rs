@@ -19,47 +19,14 @@
 //! downdate breaks down.
 //!
 //! # Why a sparse up/downdate rather than a Woodbury correction
-//! Measured with `cargo bench -p krylov-recycle --bench updown` on the 240 267-dof
-//! synthetic lattice of [`synthetic`] (nnz(K) = 5.0 M, nnz(L) = 28.3 M with AMD, 25 096
-//! supernodes; 2 cores shared with other builds and runs, load average ≈ 3, so absolute
-//! times are inflated and vary by ±30 % between runs), criterion medians: factor (`new`)
-//! 1.53 s, numeric refactor 0.88 s, solve 0.105 s, one beam removal (rank-3 downdate)
-//! 0.017 s; over 100 successive removals the update median is 0.013 s (0.004–0.027 s
-//! depending on how high in the tree the beam sits; it rewrites a median 2.5 M entries of L
-//! in 3 300 columns). Per step, update + solve is 0.13 of refactor + solve (7.9× faster);
-//! with the sparse correction in place of the solve (0.036 s), 16× faster. A Woodbury /
-//! capacitance correction (Hager 1989) would instead need `rank` solves with the original
-//! factor *per step* to form `K⁰⁻¹ U` (three solves per beam in 2D, ≥ 1.5 solves even
-//! exploiting the sparse right-hand sides in the forward pass, i.e. ≥ 10× the measured
-//! update), and every later solve grows by `O(n · accumulated rank)` until a
-//! refactorisation resets it. The up/downdate has neither cost: the factor stays exact
-//! (relative difference to a fresh factor 7e-14 after 100 removals), so its per-step price
-//! is constant and no refactorisation schedule is needed.
-//!
-//! # Solves
-//! Same bench, same run; the three solves interleaved in one loop of 30 rounds so they see
-//! the same load (medians; on-CPU time in parentheses):
-//!
-//! | solve | median | vs own |
-//! |---|---|---|
-//! | faer's supernodal solve (`solve_in_place_faer`) | 0.097 s (0.096 s) | 1.11× (1.14×) |
-//! | own supernodal solve (`solve_in_place`) | 0.087 s (0.084 s) | 1 |
-//! | sparse right-hand side, 6 dofs of one beam (`solve_sparse`) | 0.050 s (0.052 s) | 0.57 (0.62) |
-//!
-//! Over six such runs faer / own ranged over 1.05–1.17× (1.05× on the quietest, where
-//! the own solve took 0.069 s), with a relative difference of 6e-15 between the two
-//! solutions; the criterion medians of this run are 0.112 s and 0.105 s. The solve is
-//! memory-bound: reading the 226 MB of L once took 24–29 ms in the same sessions, so
-//! forward + backward cannot beat ≈ 50 ms here, and the own solve is 1.3–1.6× that. The gain over faer is
-//! small because faer's cost is in the same place: timed per class, the wide supernodes
-//! (≥ 32 columns, 60 % of L, faer's dense kernels in both solves) run at ≈ 1.2× their
-//! streaming time, the narrow ones (40 % of L, 24 453 supernodes, own loops) at ≈ 1.6×
-//! forward and ≈ 2.2× backward. Blocking the narrow loops four columns at a time,
-//! skipping the gathers and scatters of the right-hand side (bench profile), AVX2 code
-//! generation and software prefetch (optimised test profile) did not change the latter
-//! beyond the run-to-run noise, so none of them was kept. The sparse solve's forward pass
-//! visits a median 15 supernodes holding 9 % of L, so it costs little more than the full
-//! backward pass.
+//! A Woodbury / capacitance correction (Hager 1989) needs `rank` solves with the original
+//! factor *per change* to form `K⁰⁻¹ U` (three per beam in 2D), and every later solve
+//! grows by `O(n · accumulated rank)` until a refactorisation resets it. The up/downdate
+//! has neither cost: the factor stays exact, its cost per change depends only on the
+//! height of the changed columns in the elimination tree, and no refactorisation
+//! schedule is needed. The measured figures (update, solve and refactor times on a
+//! 240 267-dof network, and against faer's own solve) are in `docs/performance.md`, made
+//! by `cargo bench -p cholesky-updown --bench updown`.
 //!
 //! # Threads
 //! With [`UpdownParams::threads`] `> 1` the factorisation uses faer's parallel dense
@@ -71,14 +38,8 @@
 //! split add into the same ancestor rows). No sum changes order with the thread count,
 //! so the results are bitwise the same for any count (tested). The rotation loop and the
 //! long dot products are compiled for AVX-512, AVX2 and the baseline and picked at run
-//! time; only the vector width differs, so that too leaves the bits unchanged.
-//!
-//! Measured on a 24³ lattice of the PB kind (`crack run --problem pb --cells 24,24,24
-//! --solver direct-update --max-steps 30`, 138 k dofs), median time per later system:
-//! 0.236 s before this work, 0.168 s with the AVX-512 rotation loop, 0.149 s with the
-//! blocked backward step as well, 0.094 s with 2 threads. The first system (analysis,
-//! factorisation and solve) took 11.7 s on one thread and 8.1 s on two (28³: 30 s and
-//! 18.3 s).
+//! time ([`crate::simd`]); only the vector width differs, so that too leaves the bits
+//! unchanged.
 //!
 //! # Commentary
 //! * The sweep works directly on faer's supernodal storage (dense column-major blocks),
@@ -110,35 +71,7 @@
 //! * S. Gavoille, A. Delaplace, C. Rey (2009), EJCM 18, 647–667 — the lattice fracture
 //!   sequences.
 //!
-//! # Example
-//! ```
-//! use krylov_recycle::updown::{synthetic, UpdatableCholesky};
-//!
-//! let lattice = synthetic::beam_lattice_2d(6, 5, 1);
-//! let mut k = lattice.matrix.clone();
-//! let mut chol = UpdatableCholesky::new(&k)?;
-//! // Break one beam: K ← K − Kₑ, absorbed in the factor.
-//! let removal = synthetic::removal(&lattice.elements[20]);
-//! chol.update(&removal)?;
-//! synthetic::add_block(&mut k, &removal, 1.0);
-//! let f = vec![1.0; k.nrows];
-//! let mut u = f.clone();
-//! chol.solve_in_place(&mut u)?;
-//! // Residual of the updated system.
-//! let mut r2 = 0.0f64;
-//! for i in 0..k.nrows {
-//!     let ku: f64 = (k.row_ptr[i]..k.row_ptr[i + 1])
-//!         .map(|p| k.values[p] * u[k.col_idx[p] as usize])
-//!         .sum();
-//!     r2 += (f[i] - ku).powi(2);
-//! }
-//! assert!(r2.sqrt() < 1e-10 * (k.nrows as f64).sqrt());
-//! # Ok::<(), krylov_recycle::updown::UpdownError>(())
-//! ```
-
-mod kernel;
-mod solve;
-pub mod synthetic;
+//! The crate documentation opens with a complete example.
 
 use std::time::Instant;
 
@@ -149,7 +82,8 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, MatMut, Par, Side};
 
 use crate::ordering::{self, FillOrdering};
-use crate::{CsrMatrix, SymBlock};
+use crate::sparse::{CsrMatrix, SymBlock};
+use crate::{solve, sweep as kernel};
 
 /// Why a factorisation, update or solve failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -270,11 +204,11 @@ pub struct UpdownStats {
 /// A sparse Cholesky factor `P K Pᵀ = L Lᵀ` that absorbs symmetric low-rank changes of
 /// `K` in place. See the [module documentation](self).
 pub struct UpdatableCholesky {
-    n: usize,
+    pub(crate) n: usize,
     params: UpdownParams,
-    symbolic: SymbolicCholesky<usize>,
-    layout: kernel::Layout,
-    values: Vec<f64>,
+    pub(crate) symbolic: SymbolicCholesky<usize>,
+    pub(crate) layout: kernel::Layout,
+    pub(crate) values: Vec<f64>,
     /// Pattern of the matrix the symbolic analysis was done for, as CSC of the full
     /// symmetric matrix (equal to its CSR).
     col_ptr: Vec<usize>,
@@ -284,7 +218,7 @@ pub struct UpdatableCholesky {
     ordering_used: FillOrdering,
     mem: MemBuffer,
     scratch: kernel::Scratch,
-    work: solve::Work,
+    pub(crate) work: solve::Work,
     valid: bool,
     stats: UpdownStats,
     /// Worker pool when `params.threads > 1`.
@@ -383,7 +317,7 @@ impl UpdatableCholesky {
     }
 
     /// [`with_params`](Self::with_params) reusing a symbolic analysis of `k`'s pattern
-    /// made earlier by [`ordering::analyse`] (for instance by [`crate::auto::decide`]), so
+    /// made earlier by [`ordering::analyse`] (for instance by a cost estimate that chose the ordering), so
     /// that it is not repeated (seconds on a large 3D problem). An analysis of another
     /// pattern (its [`ordering::Analysis::pattern`] fingerprint differs) is ignored and the
     /// pattern analysed afresh with `params.ordering`.
@@ -704,9 +638,9 @@ impl UpdatableCholesky {
     ///
     /// # Example
     /// ```
-    /// use krylov_recycle::updown::{synthetic, UpdatableCholesky};
+    /// use cholesky_updown::{synthetic, UpdatableCholesky};
     ///
-    /// let lattice = synthetic::beam_lattice_2d(6, 5, 1);
+    /// let lattice = synthetic::spring_network_2d(6, 5, 1);
     /// let mut chol = UpdatableCholesky::new(&lattice.matrix)?;
     /// let f = vec![1.0; lattice.matrix.nrows];
     /// let mut u = f.clone();
@@ -717,7 +651,7 @@ impl UpdatableCholesky {
     /// chol.solve_in_place(&mut u_new)?;
     /// let diff = u.iter().zip(&u_new).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
     /// assert!(diff <= 1e-10 * u_new.iter().map(|v| v.abs()).fold(0.0, f64::max));
-    /// # Ok::<(), krylov_recycle::updown::UpdownError>(())
+    /// # Ok::<(), cholesky_updown::UpdownError>(())
     /// ```
     pub fn update_and_solve_change(
         &mut self,
@@ -850,9 +784,9 @@ impl UpdatableCholesky {
     ///
     /// # Example
     /// ```
-    /// use krylov_recycle::updown::{synthetic, UpdatableCholesky};
+    /// use cholesky_updown::{synthetic, UpdatableCholesky};
     ///
-    /// let k = synthetic::beam_lattice_2d(6, 5, 1).matrix;
+    /// let k = synthetic::spring_network_2d(6, 5, 1).matrix;
     /// let mut chol = UpdatableCholesky::new(&k)?;
     /// let mut x = vec![0.0; k.nrows];
     /// chol.solve_sparse(&[4, 7], &[1.0, -2.0], &mut x)?;
@@ -861,7 +795,7 @@ impl UpdatableCholesky {
     /// chol.solve_in_place(&mut b)?;
     /// let diff = x.iter().zip(&b).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
     /// assert!(diff <= 1e-12 * b.iter().map(|v| v.abs()).fold(0.0, f64::max));
-    /// # Ok::<(), krylov_recycle::updown::UpdownError>(())
+    /// # Ok::<(), cholesky_updown::UpdownError>(())
     /// ```
     pub fn solve_sparse(
         &mut self,
@@ -895,9 +829,9 @@ impl UpdatableCholesky {
     ///
     /// # Example
     /// ```
-    /// use krylov_recycle::updown::{synthetic, UpdatableCholesky};
+    /// use cholesky_updown::{synthetic, UpdatableCholesky};
     ///
-    /// let lattice = synthetic::beam_lattice_2d(6, 5, 1);
+    /// let lattice = synthetic::spring_network_2d(6, 5, 1);
     /// let mut chol = UpdatableCholesky::new(&lattice.matrix)?;
     /// let f = vec![1.0; lattice.matrix.nrows];
     /// let mut u = f.clone();
@@ -910,7 +844,7 @@ impl UpdatableCholesky {
     /// chol.solve_in_place(&mut u_new)?;
     /// let diff = u.iter().zip(&u_new).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
     /// assert!(diff <= 1e-10 * u_new.iter().map(|v| v.abs()).fold(0.0, f64::max));
-    /// # Ok::<(), krylov_recycle::updown::UpdownError>(())
+    /// # Ok::<(), cholesky_updown::UpdownError>(())
     /// ```
     pub fn solve_change_in_place(
         &mut self,

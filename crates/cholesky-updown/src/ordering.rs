@@ -1,5 +1,6 @@
-//! Fill-reducing orderings for the sparse Cholesky factor of [`crate::updown`] and the
-//! memory / cost estimate of [`crate::auto`].
+//! Fill-reducing orderings for the sparse Cholesky factor of [`crate::UpdatableCholesky`], and
+//! the symbolic analysis whose factor size and flop count a caller can use to budget memory
+//! and time before factoring.
 //!
 //! * [`FillOrdering::Amd`]: faer's approximate minimum degree. Best on 2D lattices.
 //! * [`FillOrdering::NestedDissection`]: METIS `METIS_NodeND` (vendored METIS 5 through
@@ -18,25 +19,16 @@
 //!
 //! # Example
 //! ```
-//! use krylov_recycle::updown::{synthetic, UpdatableCholesky, UpdownParams};
-//! use krylov_recycle::{FillOrdering, Params, Strategy};
+//! use cholesky_updown::{synthetic, FillOrdering, UpdatableCholesky, UpdownParams};
 //!
-//! let lattice = synthetic::beam_lattice_2d(8, 8, 1);
+//! let lattice = synthetic::spring_network_2d(8, 8, 1);
 //! let params = UpdownParams {
 //!     ordering: FillOrdering::NestedDissection,
 //!     ..UpdownParams::default()
 //! };
 //! let chol = UpdatableCholesky::with_params(&lattice.matrix, params)?;
 //! assert_eq!(chol.stats().ordering, FillOrdering::NestedDissection);
-//!
-//! // For a whole sequence: `Params::ordering` (default `Auto`).
-//! let seq = Params {
-//!     strategy: Strategy::DirectUpdate,
-//!     ordering: FillOrdering::Auto,
-//!     ..Params::default()
-//! };
-//! # let _ = seq;
-//! # Ok::<(), krylov_recycle::updown::UpdownError>(())
+//! # Ok::<(), cholesky_updown::UpdownError>(())
 //! ```
 //!
 //! # References

@@ -1,23 +1,25 @@
-//! A seeded synthetic 2D beam lattice, for tests, benches and examples of
-//! [`UpdatableCholesky`](super::UpdatableCholesky).
+//! A seeded synthetic test problem: a 2D network of three-dof springs, for the tests,
+//! benches and examples of [`UpdatableCholesky`](crate::UpdatableCholesky) and of
+//! solvers built on it.
 //!
-//! Nodes sit on a jittered `nx × (ny + 1)` grid; each carries three dofs `(u, v, θ)`.
-//! Every cell contributes its two edges and one diagonal, so an interior node has six
-//! neighbours, as in the Delaunay lattices of Gavoille, Delaplace & Rey (2009). Each edge
-//! is a beam with element stiffness `Kₑ = Gᵀ D G`, `G` the 3 × 6 map to (elongation,
-//! chord rotation minus mean rotation, relative rotation) and `D` positive diagonal, so
-//! `Kₑ` is positive semi-definite of rank 3 with the three rigid-body modes as null space.
-//! The bottom row (`iy = 0`) is clamped: its dofs are eliminated, which makes the
-//! assembled matrix SPD as long as every node stays connected to the clamp.
+//! Nodes sit on a jittered `nx × (ny + 1)` grid; each carries three dofs. Every cell
+//! contributes its two edges and one diagonal, so an interior node has six neighbours,
+//! the connectivity of a 2D Delaunay lattice. Each edge `(a, b)` is a spring with stiffness
+//! `Kₑ = [A −A; −A A]`, `A = k_t t tᵀ + k_n n nᵀ` on the first two dofs (`t` the unit
+//! vector from `a` to `b`, `n` its normal) and `k_r` on the third, all three positive
+//! and seeded: `Kₑ` is positive semi-definite of rank 3, so removing an edge is a rank-3
+//! downdate, as a broken beam of a 2D lattice is. The bottom row (`iy = 0`) is clamped:
+//! its dofs are eliminated, which makes the assembled matrix SPD as long as every node
+//! stays connected to the clamp.
 //!
-//! The assembled matrix has about 21 entries per row (3 dofs × 7 nodes), like the
-//! lattices of the paper: `nx = ny = 283` gives 240 267 dofs and 5.0 M entries.
+//! The assembled matrix has about 21 entries per row (3 dofs × 7 nodes):
+//! `nx = ny = 283` gives 240 267 dofs and 5.0 M entries.
 
-use crate::{CsrMatrix, SymBlock};
+use crate::sparse::{CsrMatrix, SymBlock};
 
-/// A synthetic beam lattice and its elements.
+/// A synthetic spring network and its elements.
 #[derive(Debug, Clone)]
-pub struct Lattice2d {
+pub struct Network2d {
     /// Assembled stiffness, full symmetric CSR with sorted columns.
     pub matrix: CsrMatrix,
     /// Element stiffness blocks restricted to free dofs (3 × 3 for a beam touching the
@@ -47,38 +49,35 @@ impl SplitMix64 {
     }
 }
 
-/// Beam stiffness `Gᵀ D G` (row-major 6 × 6) between nodes at `a` and `b`.
-fn beam_block(a: [f64; 2], b: [f64; 2], young: f64, height: f64) -> [f64; 36] {
+/// Spring stiffness `[A −A; −A A]` (row-major 6 × 6) between nodes at `a` and `b`, with
+/// `A = k_t t tᵀ + k_n n nᵀ ⊕ k_r` (see the [module documentation](self)).
+fn spring_block(a: [f64; 2], b: [f64; 2], k: [f64; 3]) -> [f64; 36] {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len = (dx * dx + dy * dy).sqrt();
-    let (tx, ty) = (dx / len, dy / len);
-    let (nx, ny) = (-ty, tx);
-    let g = [
-        [-tx, -ty, 0.0, tx, ty, 0.0],
-        [-nx / len, -ny / len, -0.5, nx / len, ny / len, -0.5],
-        [0.0, 0.0, -1.0, 0.0, 0.0, 1.0],
-    ];
-    let inertia = height.powi(3) / 12.0;
-    let d = [
-        young * height / len,
-        12.0 * young * inertia / len,
-        young * inertia / len,
-    ];
-    let mut k = [0.0; 36];
-    for i in 0..6 {
-        for j in 0..6 {
-            k[i * 6 + j] = (0..3).map(|r| g[r][i] * d[r] * g[r][j]).sum();
+    let (t, n) = ([dx / len, dy / len], [-dy / len, dx / len]);
+    let mut coupling = [[0.0; 3]; 3];
+    for i in 0..2 {
+        for j in 0..2 {
+            coupling[i][j] = k[0] * t[i] * t[j] + k[1] * n[i] * n[j];
         }
     }
-    k
+    coupling[2][2] = k[2];
+    let mut block = [0.0; 36];
+    for i in 0..6 {
+        for j in 0..6 {
+            let sign = if (i < 3) == (j < 3) { 1.0 } else { -1.0 };
+            block[i * 6 + j] = sign * coupling[i % 3][j % 3];
+        }
+    }
+    block
 }
 
-/// Builds the lattice described in the [module documentation](self).
+/// Builds the network described in the [module documentation](self).
 ///
 /// # Panics
 /// Panics if `nx < 2` or `ny < 1`.
-pub fn beam_lattice_2d(nx: usize, ny: usize, seed: u64) -> Lattice2d {
-    assert!(nx >= 2 && ny >= 1, "lattice needs nx >= 2 and ny >= 1");
+pub fn spring_network_2d(nx: usize, ny: usize, seed: u64) -> Network2d {
+    assert!(nx >= 2 && ny >= 1, "the network needs nx >= 2 and ny >= 1");
     let mut rng = SplitMix64(seed);
     let rows = ny + 1;
     let n_nodes = nx * rows;
@@ -142,8 +141,8 @@ pub fn beam_lattice_2d(nx: usize, ny: usize, seed: u64) -> Lattice2d {
     let mut values = vec![0.0; col_idx.len()];
     let mut elements = Vec::with_capacity(ends.len());
     for &[a, b] in &ends {
-        let young = 0.5 + rng.next_f64();
-        let k = beam_block(pos[a], pos[b], young, 0.2);
+        let stiffness = [0.2, 0.02, 0.002].map(|k| k * (0.5 + rng.next_f64()));
+        let k = spring_block(pos[a], pos[b], stiffness);
         // Local dof i of the element maps to a free global dof, or is clamped.
         let local: Vec<(usize, u32)> = [a, b]
             .iter()
@@ -168,7 +167,7 @@ pub fn beam_lattice_2d(nx: usize, ny: usize, seed: u64) -> Lattice2d {
         add_block_to(&row_ptr, &col_idx, &mut values, &change, 1.0);
         elements.push(change);
     }
-    Lattice2d {
+    Network2d {
         matrix: CsrMatrix {
             nrows: n,
             ncols: n,

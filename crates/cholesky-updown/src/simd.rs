@@ -9,6 +9,7 @@
 /// `multiversion!(vis fn name[generics](args) -> ret = body[generic args]);` defines
 /// `name`, which calls `body` (an `#[inline(always)]` function with the same signature)
 /// compiled for the widest of AVX-512F, AVX2 and the baseline that the CPU supports.
+#[macro_export]
 macro_rules! multiversion {
     ($vis:vis fn $name:ident[$($g:tt)*]($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?
         = $body:ident[$($ga:tt)*]) => {
@@ -38,7 +39,7 @@ macro_rules! multiversion {
     };
 }
 
-pub(crate) use multiversion;
+pub use crate::multiversion;
 
 /// Asks the CPU to bring into cache the elements `lo..hi` of `data` (clipped to it), one
 /// hint per 64-byte line. Used some way ahead of the elements being read, on the streams
@@ -46,7 +47,7 @@ pub(crate) use multiversion;
 /// the hardware prefetcher picks up too late; measured in the `kernels` bench. A hint
 /// changes no result.
 #[inline(always)]
-pub(crate) fn prefetch<T>(data: &[T], lo: usize, hi: usize) {
+pub fn prefetch<T>(data: &[T], lo: usize, hi: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
@@ -64,7 +65,7 @@ pub(crate) fn prefetch<T>(data: &[T], lo: usize, hi: usize) {
 
 /// [`prefetch`] of the entries `lo..hi` of a sparse matrix's `values` and `index`.
 #[inline(always)]
-pub(crate) fn prefetch_entries(values: &[f64], index: &[u32], lo: usize, hi: usize) {
+pub fn prefetch_entries(values: &[f64], index: &[u32], lo: usize, hi: usize) {
     prefetch(values, lo, hi);
     prefetch(index, lo, hi);
 }
