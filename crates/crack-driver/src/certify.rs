@@ -155,10 +155,9 @@ mod tests {
     fn exact(p: &Problem) -> Vec<f64> {
         let k = p.stiffness(&vec![true; p.lattice.bonds.len()]);
         let f = p.load(&vec![true; p.lattice.bonds.len()]);
-        let mut s = krylov_recycle::DirectSolver::new(&k).unwrap();
-        s.factor(&k).unwrap();
+        let mut s = krylov_recycle::updown::UpdatableCholesky::new(&k).unwrap();
         let mut u = f.clone();
-        s.solve_in_place(&mut u);
+        s.solve_in_place(&mut u).unwrap();
         u
     }
 
@@ -191,8 +190,7 @@ mod tests {
         let intact = vec![true; n_b];
         let u = exact(&p);
         let k = p.stiffness(&intact);
-        let mut direct = krylov_recycle::DirectSolver::new(&k).unwrap();
-        direct.factor(&k).unwrap();
+        let mut direct = krylov_recycle::updown::UpdatableCholesky::new(&k).unwrap();
         let factors = p.critical_factors(&p.full_displacement(&u, 1.0), &intact);
         let mut order: Vec<usize> = (0..n_b).collect();
         order.sort_by(|&a, &b| factors[a].total_cmp(&factors[b]));
@@ -244,7 +242,7 @@ mod tests {
             }
             for row in rows {
                 let mut w = row.clone();
-                direct.solve_in_place(&mut w);
+                direct.solve_in_place(&mut w).unwrap();
                 let energy = row.iter().zip(&w).map(|(a, b)| a * b).sum::<f64>().sqrt();
                 if energy == 0.0 {
                     continue;

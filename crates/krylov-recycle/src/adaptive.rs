@@ -68,14 +68,18 @@
 //!   deflated CG whose Lanczos data are used).
 //! - Gavoille, Delaplace, Rey, EJCM 18 (2009), Algorithm 3 and §3.2–3.3.
 
+use std::time::Instant;
+
 #[cfg(doc)]
 use crate::Strategy;
 use crate::csr::{CsrMatrix, SymBlock};
+use crate::error::SolveError;
 use crate::kernels::Exec;
 use crate::params::{AdaptiveParams, SolveInfo};
-use crate::pcg::Lanczos;
+use crate::pcg::{Lanczos, residual};
 use crate::ritz::select_ritz;
-use crate::srks::{Projector, ritz_rows};
+use crate::srks::{Projector, SrksStrategy, deflated_cg, ritz_rows};
+use crate::strategy::{Context, Recycled, SequenceStrategy, System};
 
 /// Between-system state of the adaptive rules.
 #[derive(Debug, Clone, Default)]
@@ -264,10 +268,107 @@ impl AdaptiveState {
     }
 }
 
-/// `t = f − K u`.
-fn residual(exec: &Exec, k: &CsrMatrix, f: &[f64], u: &[f64], t: &mut [f64]) {
-    exec.spmv(k, u, t);
-    for (ti, fi) in t.iter_mut().zip(f) {
-        *ti = fi - *ti;
+/// [`Strategy::SrksAdaptive`] in a sequence: [`SrksStrategy`] with explicit updates, plus
+/// the rules of this module between systems.
+#[derive(Debug)]
+pub(crate) struct AdaptiveStrategy {
+    srks: SrksStrategy,
+    adapt: AdaptiveState,
+    /// Iterations of the last successful solve (sizes the next recording).
+    last_iterations: usize,
+}
+
+impl Default for AdaptiveStrategy {
+    fn default() -> Self {
+        Self {
+            srks: SrksStrategy::new(true),
+            adapt: AdaptiveState::default(),
+            last_iterations: 0,
+        }
+    }
+}
+
+impl AdaptiveStrategy {
+    /// A system after the first: the Fischer initial guess, Algorithm 2 (recording the
+    /// Lanczos data when a refresh is planned), then the refresh rules.
+    fn deflated(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let proj = self.srks.projector.as_mut().expect("checked by the caller");
+        let t = Instant::now();
+        proj.prepare(cx.exec, sys, true, cx.params.srks_refresh_every, info);
+        let (k, f) = (sys.k, sys.f);
+        self.adapt
+            .initial_guess(cx.exec, k, sys.change, f, u, &mut cx.ws.t, info);
+        let record = self.adapt.plan_refresh;
+        let lanczos = &mut self.srks.lanczos;
+        if record {
+            // Reserved here so that recording allocates nothing in the loop.
+            let max_iter = cx.params.max_iter;
+            let limit = self.adapt.record_limit(self.last_iterations, max_iter);
+            let n = k.nrows;
+            lanczos.clear(n);
+            lanczos.v_limit = Some(limit);
+            lanczos.v.reserve(limit * n);
+            lanczos.alpha.reserve(max_iter.min(4 * limit));
+            lanczos.beta.reserve(max_iter.min(4 * limit));
+        }
+        let r = deflated_cg(cx, proj, sys, u, record.then_some(&mut *lanczos), t, info);
+        if r.is_ok() {
+            let t = Instant::now();
+            info.ritz_added = self.adapt.after_deflated(
+                cx.exec,
+                k,
+                proj,
+                lanczos,
+                info.iterations,
+                &cx.params.adaptive,
+            );
+            info.setup_s += t.elapsed().as_secs_f64();
+        }
+        r
+    }
+}
+
+impl SequenceStrategy for AdaptiveStrategy {
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let r = if self.srks.projector.is_some() {
+            self.deflated(cx, sys, u, info)
+        } else {
+            let r = self.srks.first_system(cx, sys, u, info);
+            if let Some(proj) = self.srks.projector.as_ref() {
+                self.adapt.r1 = proj.r;
+            }
+            r
+        };
+        if r.is_ok() {
+            self.last_iterations = info.iterations;
+            let t = Instant::now();
+            let ap = &cx.params.adaptive;
+            self.adapt.push_solution(cx.exec, sys.k, u, ap.fischer);
+            if self.adapt.ic_rule(info.iterations, cx.precond_built, ap) {
+                cx.rebuild_precond = true;
+            }
+            info.setup_s += t.elapsed().as_secs_f64();
+        }
+        r
+    }
+
+    fn missed_change(&mut self) {
+        self.srks.missed_change();
+    }
+
+    fn recycled(&self) -> Recycled<'_> {
+        self.srks.recycled_space(self.adapt.refreshes)
     }
 }

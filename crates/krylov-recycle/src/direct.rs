@@ -1,171 +1,231 @@
-//! Direct solver: faer sparse Cholesky `L Lᵀ` with AMD ordering. The symbolic analysis
-//! is done once (the pattern is fixed along the sequence) and only the numeric
-//! factorisation is redone for each system; `Par::Seq`, which is faster than faer's
-//! rayon path on these matrices.
+//! The direct strategies of a sequence, both on the sparse Cholesky factor
+//! [`UpdatableCholesky`] of [`crate::updown`].
 //!
-//! The upper triangle (by columns) of the symmetric CSR matrix is gathered through a
-//! position map built once, so a refactorisation costs one gather plus faer's numeric
-//! work.
+//! - [`Strategy::Direct`]: a fresh numeric factorisation of every `K^k` (AMD ordering;
+//!   the symbolic analysis is redone only when the pattern changes), the baseline the
+//!   recycling strategies are compared with.
+//! - [`Strategy::DirectUpdate`]: the factor of the first matrix follows the explicit
+//!   changes `K ← K + Lᵀ B L` by sparse rank-k up/downdates (Davis & Hager 1999) and is
+//!   refactorised only when that is expected to be cheaper, when no change is given,
+//!   when an update fails or when round-off has made the solution inaccurate.
+//!
+//! # References
+//! - T. A. Davis, W. W. Hager, "Modifying a sparse Cholesky factorization", SIAM J.
+//!   Matrix Anal. Appl. 20 (1999) 606–627, doi:10.1137/S0895479897321076.
 
-use faer::Par;
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
-    factorize_symbolic_cholesky,
-};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use std::time::Instant;
 
-use crate::csr::CsrMatrix;
+#[cfg(doc)]
+use crate::Strategy;
+use crate::csr::{CsrMatrix, SymBlock};
 use crate::error::SolveError;
+use crate::ordering::{Analysis, FillOrdering};
+use crate::params::{Params, SolveInfo};
+use crate::strategy::{Context, SequenceStrategy, System};
+use crate::updown::{UpdatableCholesky, UpdownError, UpdownParams};
 
-/// A sparse Cholesky factorisation reused along a sequence of matrices with one pattern.
-pub struct DirectSolver {
-    n: usize,
-    nnz_k: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    map: Vec<usize>,
-    vals: Vec<f64>,
-    symbolic: SymbolicCholesky<usize>,
-    l_vals: Vec<f64>,
-    factor_mem: MemBuffer,
-    solve_mem: MemBuffer,
-    factored: bool,
+/// [`Strategy::Direct`]: factor every system afresh.
+#[derive(Debug, Default)]
+pub(crate) struct DirectStrategy {
+    factor: Option<UpdatableCholesky>,
 }
 
-impl std::fmt::Debug for DirectSolver {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("DirectSolver")
-            .field("n", &self.n)
-            .field("nnz_l", &self.l_vals.len())
-            .field("factored", &self.factored)
-            .finish()
-    }
-}
-
-impl DirectSolver {
-    /// Symbolic analysis of the pattern of `k` (square, symmetric pattern).
-    ///
-    /// # Errors
-    /// [`SolveError::DimensionMismatch`] for a non-square matrix;
-    /// [`SolveError::NotPositiveDefinite`] (pivot 0) if faer's analysis fails.
-    pub fn new(k: &CsrMatrix) -> Result<Self, SolveError> {
-        let n = k.nrows;
-        if k.ncols != n {
-            return Err(SolveError::DimensionMismatch {
-                what: "K columns",
-                expected: n,
-                got: k.ncols,
-            });
-        }
-        // Upper triangle by columns: column j holds K(i, j), i ≤ j, which by symmetry is
-        // the lower part (columns i ≤ j) of CSR row j.
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
-        let mut map = Vec::new();
-        col_ptr.push(0);
-        for j in 0..n {
-            let (lo, hi) = (k.row_ptr[j], k.row_ptr[j + 1]);
-            for p in lo..hi {
-                let i = k.col_idx[p] as usize;
-                if i <= j {
-                    row_idx.push(i);
-                    map.push(p);
-                }
+impl SequenceStrategy for DirectStrategy {
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let (k, f) = (sys.k, sys.f);
+        let t = Instant::now();
+        let c = match self.factor.as_mut() {
+            Some(c) => {
+                c.refactor(k).map_err(updown_error)?;
+                c
             }
-            col_ptr.push(row_idx.len());
-        }
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            faer::Side::Upper,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .map_err(|_| SolveError::NotPositiveDefinite { pivot: 0 })?;
-        let factor_mem = MemBuffer::new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        );
-        let solve_mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
-        let l_vals = vec![0.0; symbolic.len_val()];
-        let vals = vec![0.0; map.len()];
-        Ok(Self {
-            n,
-            nnz_k: k.nnz(),
-            col_ptr,
-            row_idx,
-            map,
-            vals,
-            symbolic,
-            l_vals,
-            factor_mem,
-            solve_mem,
-            factored: false,
-        })
-    }
-
-    /// True when `k` has the pattern analysed by [`DirectSolver::new`] (cheap check on
-    /// sizes only).
-    pub fn matches(&self, k: &CsrMatrix) -> bool {
-        k.nrows == self.n && k.nnz() == self.nnz_k
-    }
-
-    /// Nonzeros of L.
-    pub fn nnz_l(&self) -> usize {
-        self.l_vals.len()
-    }
-
-    /// Numeric factorisation of `k` (same pattern).
-    ///
-    /// # Errors
-    /// [`SolveError::NotPositiveDefinite`] with the failed (permuted) pivot.
-    pub fn factor(&mut self, k: &CsrMatrix) -> Result<(), SolveError> {
-        for (v, &p) in self.vals.iter_mut().zip(&self.map) {
-            *v = k.values[p];
-        }
-        let sym = SymbolicSparseColMatRef::new_checked(
-            self.n,
-            self.n,
-            &self.col_ptr,
-            None,
-            &self.row_idx,
-        );
-        let a = SparseColMatRef::new(sym, &self.vals);
-        self.factored = false;
-        self.symbolic
-            .factorize_numeric_llt(
-                &mut self.l_vals,
-                a,
-                faer::Side::Upper,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut self.factor_mem),
-                Default::default(),
-            )
-            .map_err(|e| match e {
-                faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
-                    SolveError::NotPositiveDefinite { pivot: index }
-                }
-            })?;
-        self.factored = true;
+            None => {
+                // Never updated, so nothing to roll back.
+                let up = UpdownParams {
+                    ordering: FillOrdering::Amd,
+                    rollback: false,
+                    ..UpdownParams::default()
+                };
+                self.factor
+                    .insert(UpdatableCholesky::with_params(k, up).map_err(updown_error)?)
+            }
+        };
+        let total = t.elapsed().as_secs_f64();
+        let symbolic = c.stats().symbolic_seconds.min(total);
+        info.setup_s = symbolic;
+        info.precond_s = total - symbolic;
+        info.precond_nnz = c.stats().nnz_l;
+        let t = Instant::now();
+        u.copy_from_slice(f);
+        c.solve_in_place(u).map_err(updown_error)?;
+        info.iter_s = t.elapsed().as_secs_f64();
+        info.rel_residual = cx.rel_residual(sys, u);
         Ok(())
     }
+}
 
-    /// `x ← K⁻¹ x` with the last factorisation.
-    ///
-    /// # Panics
-    /// If no factorisation succeeded or `x.len() != n`.
-    #[track_caller]
-    pub fn solve_in_place(&mut self, x: &mut [f64]) {
-        assert!(self.factored, "DirectSolver::factor must succeed first");
-        assert_eq!(x.len(), self.n);
-        let llt = LltRef::new(&self.symbolic, &self.l_vals);
-        let rhs = faer::MatMut::from_column_major_slice_mut(x, self.n, 1);
-        llt.solve_in_place_with_conj(
-            faer::Conj::No,
-            rhs,
-            Par::Seq,
-            MemStack::new(&mut self.solve_mem),
-        );
+/// [`Strategy::DirectUpdate`]: the factor follows the explicit changes.
+#[derive(Debug, Default)]
+pub(crate) struct DirectUpdateStrategy {
+    factor: Option<UpdatableCholesky>,
+    /// A symbolic analysis for the first factorisation.
+    analysis: Option<Analysis>,
+    /// The last solution and right-hand side.
+    last_u: Vec<f64>,
+    last_f: Vec<f64>,
+}
+
+impl DirectUpdateStrategy {
+    /// Starts with a symbolic analysis made earlier of the first matrix's pattern (it is
+    /// ignored if the pattern differs).
+    pub fn new(analysis: Option<Analysis>) -> Self {
+        Self {
+            analysis,
+            ..Self::default()
+        }
+    }
+
+    /// Absorbs `changes` in the factor, or, with one block and the same `f` as the last
+    /// solve, also solves: `u_new = u_old − K_new⁻¹ (ΔK u_old)` (`K_new u_new = f = K_old
+    /// u_old`), in the update's own pass over the block's tree path (forward) plus one
+    /// backward solve. Returns `(failed, solved)`.
+    fn absorb(
+        c: &mut UpdatableCholesky,
+        changes: &[SymBlock],
+        same_f: bool,
+        last_u: &[f64],
+        u: &mut [f64],
+    ) -> (bool, bool) {
+        match <&[SymBlock; 1]>::try_from(changes) {
+            Ok([b]) if same_f => {
+                u.copy_from_slice(last_u);
+                match c.update_and_solve_change(b, u) {
+                    Ok(()) => (false, true),
+                    Err(_) => (true, false),
+                }
+            }
+            _ => (changes.iter().any(|b| c.update(b).is_err()), false),
+        }
+    }
+
+    /// A fresh factorisation of `k`, analysing its pattern on the first call.
+    fn factor_afresh(&mut self, k: &CsrMatrix, params: &Params) -> Result<(), SolveError> {
+        match self.factor.as_mut() {
+            Some(c) if c.n() == k.nrows => c.refactor(k).map_err(updown_error),
+            _ => {
+                // A failed update is followed by a refactorisation, so no rollback.
+                let up = UpdownParams {
+                    ordering: params.ordering,
+                    rollback: false,
+                    threads: params.threads,
+                    ..UpdownParams::default()
+                };
+                let c = UpdatableCholesky::with_analysis(k, up, self.analysis.take())
+                    .map_err(updown_error)?;
+                self.factor = Some(c);
+                Ok(())
+            }
+        }
+    }
+}
+
+impl SequenceStrategy for DirectUpdateStrategy {
+    /// A missing change, a failed update, a change expected to cost more than a
+    /// refactorisation ([`refactor_is_cheaper`]) or a residual above `tol` triggers a
+    /// refactorisation of `k`.
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let (k, f) = (sys.k, sys.f);
+        let mut solved = false;
+        let fresh = match (self.factor.as_mut(), sys.change) {
+            (Some(c), Some(changes))
+                if c.n() == k.nrows
+                    && cx.solved > 0
+                    && !refactor_is_cheaper(c, changes, cx.params) =>
+            {
+                let t = Instant::now();
+                let same_f = self.last_u.len() == f.len() && self.last_f == f;
+                let failed;
+                (failed, solved) = Self::absorb(c, changes, same_f, &self.last_u, u);
+                // `setup_s` holds the update, and the solve when done with it.
+                info.setup_s = t.elapsed().as_secs_f64();
+                failed
+            }
+            _ => true,
+        };
+        if fresh {
+            let t = Instant::now();
+            self.factor_afresh(k, cx.params)?;
+            info.precond_s = t.elapsed().as_secs_f64();
+            info.recomputed_projector = true;
+        }
+        let c = self.factor.as_mut().expect("built above");
+        info.precond_nnz = c.stats().nnz_l;
+        let t = Instant::now();
+        if !solved {
+            u.copy_from_slice(f);
+            c.solve_in_place(u).map_err(updown_error)?;
+        }
+        info.iter_s = t.elapsed().as_secs_f64();
+        info.rel_residual = cx.rel_residual(sys, u);
+        if !fresh && info.rel_residual > cx.params.tol {
+            // Round-off accumulated over many updates: start again from `k`.
+            let t = Instant::now();
+            c.refactor(k).map_err(updown_error)?;
+            u.copy_from_slice(f);
+            c.solve_in_place(u).map_err(updown_error)?;
+            info.precond_s += t.elapsed().as_secs_f64();
+            info.recomputed_projector = true;
+            info.rel_residual = cx.rel_residual(sys, u);
+        }
+        self.last_u.clear();
+        self.last_u.extend_from_slice(u);
+        self.last_f.clear();
+        self.last_f.extend_from_slice(f);
+        Ok(())
+    }
+}
+
+/// Whether absorbing `changes` one by one is expected to take longer than a numeric
+/// factorisation. A fragment pinned in one step brings one block per dof (tens of
+/// thousands when half a specimen is cut free), where a single refactorisation is far
+/// cheaper.
+///
+/// The estimate uses counts only, never measured times, so the decision (and with it
+/// every bit of the results) does not depend on the machine's load: a factorisation costs
+/// `Σ c² / F` seconds, an update `16 B` per entry of L it rewrites (read and written) at
+/// the bandwidth `B` (`F`, `B`: the [`AutoParams`](crate::AutoParams) constants), with
+/// the entries counted over the updates absorbed so far; before any, an update is taken
+/// as 1/64 of a factorisation (the ratio measured on a 240k-dof lattice).
+fn refactor_is_cheaper(c: &UpdatableCholesky, changes: &[SymBlock], p: &Params) -> bool {
+    let st = c.stats();
+    let factor_s = st.factor_flops / p.auto.factor_rate;
+    let per_update_s = if st.updates_since_refactor > 0 {
+        16.0 * st.update_entries_since_refactor as f64
+            / st.updates_since_refactor as f64
+            / p.auto.bandwidth
+    } else {
+        factor_s / 64.0
+    };
+    changes.len() as f64 * per_update_s > factor_s
+}
+
+fn updown_error(e: UpdownError) -> SolveError {
+    match e {
+        UpdownError::NotPositiveDefinite { dof, .. } => {
+            SolveError::NotPositiveDefinite { pivot: dof }
+        }
+        other => SolveError::Factorization(other.to_string()),
     }
 }

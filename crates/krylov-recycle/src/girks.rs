@@ -32,8 +32,13 @@
 //! - C. Rey, "Développement d'algorithmes parallèles de résolution en calcul non
 //!   linéaire de structures hétérogènes", PhD thesis, ENS Cachan, 1994/1996.
 
+use std::time::Instant;
+
+use crate::error::SolveError;
 use crate::kernels::Exec;
-use crate::pcg::{DirStore, ZCorrection};
+use crate::params::SolveInfo;
+use crate::pcg::{DirStore, Hooks, ZCorrection, residual};
+use crate::strategy::{Context, Recycled, SequenceStrategy, System};
 
 /// The directions of the first system.
 #[derive(Debug, Clone, Default)]
@@ -82,5 +87,70 @@ impl ZCorrection for GirksBasis {
             *s = (*s - t) / d;
         }
         exec.rows_sub(&self.dirs.w, &self.s, z);
+    }
+}
+
+/// [`Strategy::Girks`](crate::Strategy::Girks) in a sequence: the first system is solved
+/// with full re-orthogonalisation and its directions become the basis; every later one
+/// starts from the basis's coarse correction and runs with its `z` correction.
+#[derive(Debug, Default)]
+pub(crate) struct GirksStrategy {
+    /// The directions of the current system.
+    dirs: DirStore,
+    /// The first system's directions, once it is solved.
+    basis: Option<GirksBasis>,
+}
+
+impl GirksStrategy {
+    /// Keeps the directions of the first system, at most `cap` of them.
+    fn keep_basis(&mut self, cap: Option<usize>) {
+        let mut dirs = std::mem::take(&mut self.dirs);
+        if let Some(cap) = cap {
+            dirs.truncate(cap);
+        }
+        dirs.w.shrink_to_fit();
+        dirs.kw.shrink_to_fit();
+        self.basis = Some(GirksBasis::new(dirs));
+    }
+}
+
+impl SequenceStrategy for GirksStrategy {
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        self.dirs.clear(sys.k.nrows);
+        let Some(basis) = self.basis.as_mut() else {
+            let hooks = Hooks {
+                reortho: Some(&mut self.dirs),
+                ..Default::default()
+            };
+            let r = cx.cg(sys, u, hooks, false, info);
+            if r.is_ok() {
+                self.keep_basis(cx.params.max_recycled);
+            }
+            return r;
+        };
+        let t = Instant::now();
+        residual(cx.exec, sys.k, sys.f, u, &mut cx.ws.t);
+        basis.coarse(cx.exec, &cx.ws.t, u);
+        info.setup_s += t.elapsed().as_secs_f64();
+        info.recycled = basis.len();
+        let hooks = Hooks {
+            reortho: Some(&mut self.dirs),
+            correction: Some(basis),
+            ..Default::default()
+        };
+        cx.cg(sys, u, hooks, false, info)
+    }
+
+    fn recycled(&self) -> Recycled<'_> {
+        Recycled {
+            size: self.basis.as_ref().map_or(0, |g| g.len()),
+            ..Recycled::default()
+        }
     }
 }

@@ -19,7 +19,8 @@
 //! residual `‖f − Ku‖/‖f‖` and the time split between preconditioner, projector set-up
 //! and iterations. The building blocks are public too: [`CsrMatrix`] with in-place
 //! symmetric updates, the [`LinOp`]/[`Precond`] traits, [`ic::IncompleteCholesky`], the
-//! generic [`pcg::pcg`] and [`direct::DirectSolver`]. Kernels run on `Params::threads`
+//! generic [`pcg::pcg`] with its [`PcgParams`], and the updatable sparse Cholesky factor
+//! [`updown::UpdatableCholesky`]. Kernels run on `Params::threads`
 //! threads with results identical bit for bit to one thread ([`kernels`]).
 //!
 //! # Example
@@ -90,7 +91,7 @@ mod simd;
 pub mod adaptive;
 pub mod auto;
 pub mod csr;
-pub mod direct;
+mod direct;
 pub mod error;
 pub mod girks;
 pub mod ic;
@@ -104,15 +105,15 @@ pub mod reortho;
 pub mod ritz;
 pub mod sequence;
 pub mod srks;
+mod strategy;
 pub mod updown;
 
 pub use csr::{CsrMatrix, SymBlock};
-pub use direct::DirectSolver;
 pub use error::{MatrixError, SolveError};
 pub use ic::{IcParams, IncompleteCholesky};
 pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};
 pub use ordering::FillOrdering;
 pub use params::{AdaptiveParams, AutoParams, Params, SolveInfo, StopRule, Strategy};
-pub use pcg::CgWorkspace;
+pub use pcg::{CgWorkspace, PcgParams};
 pub use sequence::{Certificate, SequenceSolver};

@@ -35,6 +35,8 @@ use crate::error::SolveError;
 use crate::kernels::{Exec, positive};
 use crate::op::{LinOp, Precond};
 use crate::params::{Params, SolveInfo, StopRule};
+use crate::ritz::ritz_values;
+use crate::strategy::{Context, SequenceStrategy, System};
 pub(crate) use crate::reortho::DirStore;
 
 /// Vectors reused by every solve of dimension `n`.
@@ -157,6 +159,14 @@ pub(crate) fn cg_core(
     res
 }
 
+/// What the preconditioning step gives the next iteration.
+enum Next {
+    /// Continue with this `(g, M⁻¹g)`.
+    Continue(f64),
+    /// The early-stop test accepted the iterate.
+    Accepted,
+}
+
 fn cg_loop(
     exec: &Exec,
     op: &dyn LinOp,
@@ -178,27 +188,73 @@ fn cg_loop(
     for (ri, fi) in r.iter_mut().zip(f) {
         *ri = fi - *ri;
     }
-    let mut rn = exec.norm(r);
-    info.residuals.push(rn);
-    if let Some(obs) = hooks.observer.as_mut() {
-        obs(0, rn);
-    }
     info.iterations = 0;
+    if record_residual(exec, r, 0, tol_abs, hooks, info)? {
+        return Ok(());
+    }
+    let mut rz = first_direction(exec, m, r, z, w, hooks)?;
+    for it in 0..max_iter {
+        step(exec, op, u, r, w, kw, rz, it, hooks)?;
+        if record_residual(exec, r, it + 1, tol_abs, hooks, info)? {
+            return Ok(());
+        }
+        match next_direction(exec, m, u, r, z, w, rz, it + 1, hooks)? {
+            Next::Continue(rz_new) => rz = rz_new,
+            Next::Accepted => {
+                info.stopped_early = true;
+                return Ok(());
+            }
+        }
+    }
+    Err(SolveError::NoConvergence {
+        iterations: max_iter,
+        rel_residual: f64::NAN,
+        solution: Vec::new(),
+    })
+}
+
+/// Records `|g_it|` (history, iteration count, observer); true when it meets `tol_abs`.
+///
+/// # Errors
+/// [`SolveError::NonFinite`] for a NaN or infinite residual.
+fn record_residual(
+    exec: &Exec,
+    r: &[f64],
+    it: usize,
+    tol_abs: f64,
+    hooks: &mut Hooks<'_>,
+    info: &mut SolveInfo,
+) -> Result<bool, SolveError> {
+    let rn = exec.norm(r);
+    info.residuals.push(rn);
+    info.iterations = it;
+    if let Some(obs) = hooks.observer.as_mut() {
+        obs(it, rn);
+    }
     if !rn.is_finite() {
         return Err(SolveError::NonFinite {
             what: "residual",
-            index: 0,
+            index: it,
         });
     }
-    if rn <= tol_abs {
-        return Ok(());
-    }
+    Ok(rn <= tol_abs)
+}
+
+/// `z = M⁻¹ g_0` (corrected), `ω_0 = z` (re-orthogonalised); returns `(g_0, M⁻¹g_0)`.
+fn first_direction(
+    exec: &Exec,
+    m: &dyn Precond,
+    r: &[f64],
+    z: &mut [f64],
+    w: &mut [f64],
+    hooks: &mut Hooks<'_>,
+) -> Result<f64, SolveError> {
     let reortho = hooks.reortho.is_some();
     m.apply(r, z);
     // (g, M⁻¹g) before the correction: it equals (g, P M⁻¹g) in exact arithmetic
     // (Cᵀg = 0) but stays positive when rounding lets g drift out of C's K-complement
     // (Saad et al. 2000, Algorithm 3.6).
-    let mut rz = exec.dot(r, z);
+    let rz = exec.dot(r, z);
     if let Some(c) = hooks.correction.as_mut() {
         c.correct(exec, r, z);
     }
@@ -215,76 +271,89 @@ fn cg_loop(
     if let Some(d) = hooks.reortho.as_ref() {
         d.orthogonalise(exec, w);
     }
-    for it in 0..max_iter {
-        op.apply_exec(w, kw, exec);
-        let wkw = exec.dot(w, kw);
-        if !positive(wkw) {
+    Ok(rz)
+}
+
+/// Iteration `it` along `ω`: `u += α ω`, `g −= α Kω` (`kw` receives `Kω`).
+///
+/// # Errors
+/// [`SolveError::Breakdown`] when `(ω, Kω) ≤ 0`.
+fn step(
+    exec: &Exec,
+    op: &dyn LinOp,
+    u: &mut [f64],
+    r: &mut [f64],
+    w: &[f64],
+    kw: &mut [f64],
+    rz: f64,
+    it: usize,
+    hooks: &mut Hooks<'_>,
+) -> Result<(), SolveError> {
+    op.apply_exec(w, kw, exec);
+    let wkw = exec.dot(w, kw);
+    if !positive(wkw) {
+        return Err(SolveError::Breakdown {
+            iteration: it,
+            curvature: wkw,
+        });
+    }
+    let reortho = hooks.reortho.is_some();
+    let alpha = if reortho { exec.dot(r, w) } else { rz } / wkw;
+    exec.axpy(alpha, w, u);
+    exec.axpy(-alpha, kw, r);
+    if let Some(d) = hooks.reortho.as_mut() {
+        d.push(w, kw, wkw);
+    }
+    if let Some(l) = hooks.lanczos.as_mut() {
+        l.alpha.push(alpha);
+    }
+    Ok(())
+}
+
+/// After iteration `it`: `z = M⁻¹ g` (corrected) and the next direction `ω`, by the β
+/// recurrence or by re-orthogonalisation; `rz` is the previous `(g, M⁻¹g)`.
+///
+/// # Errors
+/// [`SolveError::Breakdown`] when `(g, M⁻¹g) ≤ 0` without re-orthogonalisation.
+fn next_direction(
+    exec: &Exec,
+    m: &dyn Precond,
+    u: &[f64],
+    r: &[f64],
+    z: &mut [f64],
+    w: &mut [f64],
+    rz: f64,
+    it: usize,
+    hooks: &mut Hooks<'_>,
+) -> Result<Next, SolveError> {
+    m.apply(r, z);
+    let rz_new = exec.dot(r, z);
+    if let Some(stop) = hooks.early_stop.as_mut()
+        && stop(it, u, rz_new)
+    {
+        return Ok(Next::Accepted);
+    }
+    if let Some(c) = hooks.correction.as_mut() {
+        c.correct(exec, r, z);
+    }
+    if let Some(d) = hooks.reortho.as_ref() {
+        w.copy_from_slice(z);
+        d.orthogonalise(exec, w);
+    } else {
+        if !positive(rz_new) {
             return Err(SolveError::Breakdown {
                 iteration: it,
-                curvature: wkw,
+                curvature: rz_new,
             });
         }
-        let alpha = if reortho { exec.dot(r, w) } else { rz } / wkw;
-        exec.axpy(alpha, w, u);
-        exec.axpy(-alpha, kw, r);
-        if let Some(d) = hooks.reortho.as_mut() {
-            d.push(w, kw, wkw);
-        }
+        let beta = rz_new / rz;
         if let Some(l) = hooks.lanczos.as_mut() {
-            l.alpha.push(alpha);
+            l.beta.push(beta);
+            l.push_v(z, rz_new);
         }
-        rn = exec.norm(r);
-        info.residuals.push(rn);
-        info.iterations = it + 1;
-        if let Some(obs) = hooks.observer.as_mut() {
-            obs(it + 1, rn);
-        }
-        if !rn.is_finite() {
-            return Err(SolveError::NonFinite {
-                what: "residual",
-                index: it + 1,
-            });
-        }
-        if rn <= tol_abs {
-            return Ok(());
-        }
-        m.apply(r, z);
-        let rz_new = exec.dot(r, z);
-        if let Some(stop) = hooks.early_stop.as_mut()
-            && stop(it + 1, u, rz_new)
-        {
-            info.stopped_early = true;
-            return Ok(());
-        }
-        if let Some(c) = hooks.correction.as_mut() {
-            c.correct(exec, r, z);
-        }
-        if reortho {
-            w.copy_from_slice(z);
-            if let Some(d) = hooks.reortho.as_ref() {
-                d.orthogonalise(exec, w);
-            }
-        } else {
-            if !positive(rz_new) {
-                return Err(SolveError::Breakdown {
-                    iteration: it + 1,
-                    curvature: rz_new,
-                });
-            }
-            let beta = rz_new / rz;
-            if let Some(l) = hooks.lanczos.as_mut() {
-                l.beta.push(beta);
-                l.push_v(z, rz_new);
-            }
-            exec.xpby(z, beta, w);
-        }
-        rz = rz_new;
+        exec.xpby(z, beta, w);
     }
-    Err(SolveError::NoConvergence {
-        iterations: max_iter,
-        rel_residual: f64::NAN,
-        solution: Vec::new(),
-    })
+    Ok(Next::Continue(rz_new))
 }
 
 /// `‖f − K u‖ / ‖f‖` (0 when `f = 0` and `K u = 0`), using `t` as scratch.
@@ -304,11 +373,49 @@ pub(crate) fn true_rel_residual(
     if nf > 0.0 { nr / nf } else { nr }
 }
 
+/// Parameters of [`pcg`]. Every field is public; start from [`PcgParams::default`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PcgParams {
+    /// Stopping tolerance on the Euclidean residual norm, relative to the reference of
+    /// `stop`. Default `1e-8` (the paper's).
+    pub tol: f64,
+    /// Iteration limit. Default `10_000`.
+    pub max_iter: usize,
+    /// Reference of the stopping test. Default [`StopRule::RelativeToInitialResidual`].
+    pub stop: StopRule,
+    /// Start from the `u` given to [`pcg`] instead of zero. Default `false`.
+    pub use_initial_guess: bool,
+    /// Worker threads of the vector kernels and of [`LinOp::apply_exec`]; results are
+    /// bitwise the same for every count. Default `1`.
+    pub threads: usize,
+}
+
+impl Default for PcgParams {
+    fn default() -> Self {
+        Self {
+            tol: 1e-8,
+            max_iter: 10_000,
+            stop: StopRule::RelativeToInitialResidual,
+            use_initial_guess: false,
+            threads: 1,
+        }
+    }
+}
+
+impl From<&Params> for PcgParams {
+    /// The fields of the sequence solver's parameters that PCG uses.
+    fn from(p: &Params) -> Self {
+        Self {
+            tol: p.tol,
+            max_iter: p.max_iter,
+            stop: p.stop,
+            use_initial_guess: p.use_initial_guess,
+            threads: p.threads,
+        }
+    }
+}
+
 /// Preconditioned CG (Algorithm 1) on any operator and preconditioner.
-///
-/// Uses `params.tol`, `max_iter`, `stop`, `use_initial_guess` (otherwise `u` is zeroed)
-/// and `threads` (for the vector kernels and [`LinOp::apply_exec`]); the other fields
-/// are ignored.
 ///
 /// # Errors
 /// [`SolveError::DimensionMismatch`], [`SolveError::NonFinite`] (in `f` or `u`),
@@ -316,10 +423,10 @@ pub(crate) fn true_rel_residual(
 /// last iterate.
 ///
 /// ```
-/// use krylov_recycle::{pcg::{pcg, CgWorkspace}, CsrMatrix, IdentityPrecond, Params};
+/// use krylov_recycle::{pcg::{pcg, CgWorkspace, PcgParams}, CsrMatrix, IdentityPrecond};
 /// let a = CsrMatrix::from_triplets(2, 2, &[(0, 0, 4.0), (0, 1, 1.0), (1, 0, 1.0), (1, 1, 3.0)]);
 /// let (f, mut u) = (vec![1.0, 2.0], vec![0.0; 2]);
-/// let info = pcg(&a, &IdentityPrecond, &f, &mut u, &Params::default(), &mut CgWorkspace::new(2)).unwrap();
+/// let info = pcg(&a, &IdentityPrecond, &f, &mut u, &PcgParams::default(), &mut CgWorkspace::new(2)).unwrap();
 /// assert!(info.rel_residual < 1e-12 && info.iterations <= 2);
 /// ```
 pub fn pcg(
@@ -327,7 +434,7 @@ pub fn pcg(
     m: &dyn Precond,
     f: &[f64],
     u: &mut [f64],
-    params: &Params,
+    params: &PcgParams,
     ws: &mut CgWorkspace,
 ) -> Result<SolveInfo, SolveError> {
     let n = op.nrows();
@@ -367,6 +474,54 @@ pub fn pcg(
     );
     info.rel_residual = true_rel_residual(&exec, op, f, u, &mut ws.t);
     finish(res, info, u)
+}
+
+/// [`Strategy::Pcg`](crate::Strategy::Pcg) in a sequence: Algorithm 1 for every system,
+/// recycling only the preconditioner. The Lanczos coefficients of the first system (no
+/// vectors) give `λ_min(M⁻¹K⁰)` for the certified early stop, and those of the first
+/// system after a new preconditioner give it for the new `M`.
+#[derive(Debug, Default)]
+pub(crate) struct PcgStrategy {
+    lanczos: Lanczos,
+}
+
+impl SequenceStrategy for PcgStrategy {
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let estimate = cx.solved == 0 || cx.lambda_min.is_none();
+        if estimate {
+            let max_iter = cx.params.max_iter;
+            self.lanczos.clear(sys.k.nrows);
+            self.lanczos.v_limit = Some(0);
+            self.lanczos.alpha.reserve(max_iter.min(1 << 16));
+            self.lanczos.beta.reserve(max_iter.min(1 << 16));
+        }
+        let hooks = Hooks {
+            lanczos: estimate.then_some(&mut self.lanczos),
+            ..Default::default()
+        };
+        let r = cx.cg(sys, u, hooks, true, info);
+        if r.is_ok() && estimate {
+            let lz = &self.lanczos;
+            cx.lambda_min = ritz_values(&lz.alpha, &lz.beta, lz.alpha.len())
+                .last()
+                .copied();
+        }
+        r
+    }
+}
+
+/// `t = f − K u`.
+pub(crate) fn residual(exec: &Exec, k: &CsrMatrix, f: &[f64], u: &[f64], t: &mut [f64]) {
+    exec.spmv(k, u, t);
+    for (ti, fi) in t.iter_mut().zip(f) {
+        *ti = fi - *ti;
+    }
 }
 
 /// Fills the partial solution and true residual into `NoConvergence`.

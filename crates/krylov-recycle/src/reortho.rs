@@ -11,7 +11,11 @@
 //!   (Gram–Schmidt variants).
 //! - C. Rey, F. Risler (1998); F. Risler, C. Rey (2000), see [`crate::girks`].
 
+use crate::error::SolveError;
 use crate::kernels::Exec;
+use crate::params::SolveInfo;
+use crate::pcg::Hooks;
+use crate::strategy::{Context, SequenceStrategy, System};
 
 /// Stored search directions ω_j, Kω_j and `(Kω_j, ω_j)`, row-major (each vector
 /// contiguous), for full re-orthogonalisation and GIRKS.
@@ -53,5 +57,30 @@ impl DirStore {
             let g = exec.dot(w, kwj) / self.wkw[j];
             exec.axpy(-g, &self.w[j * n..(j + 1) * n], w);
         }
+    }
+}
+
+/// [`Strategy::PcgReortho`](crate::Strategy::PcgReortho) in a sequence: Algorithm 1 with
+/// every direction made `K`-conjugate to all the earlier ones of the same system.
+/// Nothing but the preconditioner is recycled; the store is reused for its memory.
+#[derive(Debug, Default)]
+pub(crate) struct ReorthoStrategy {
+    dirs: DirStore,
+}
+
+impl SequenceStrategy for ReorthoStrategy {
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        self.dirs.clear(sys.k.nrows);
+        let hooks = Hooks {
+            reortho: Some(&mut self.dirs),
+            ..Default::default()
+        };
+        cx.cg(sys, u, hooks, false, info)
     }
 }

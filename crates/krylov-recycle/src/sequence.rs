@@ -1,8 +1,14 @@
 //! [`SequenceSolver`]: one object that keeps, between the systems `K^k u^k = f^k` of a
 //! sequence, everything worth recycling — the IC(ξ) factor of `K⁰` (paper §3.1: computed
-//! once, reused unless [`SequenceSolver::refresh_preconditioner`] is called), the GIRKS
-//! directions, the SRKS Ritz vectors with `CᵀK`/`CᵀKC`, the symbolic Cholesky analysis,
-//! and the CG workspace.
+//! once, reused unless [`SequenceSolver::refresh_preconditioner`] is called), the state
+//! of the strategy (GIRKS directions, SRKS Ritz vectors with `CᵀK`/`CᵀKC`, the Cholesky
+//! factor of the direct strategies), and the CG workspace.
+//!
+//! The solver orchestrates: it validates the input, builds the preconditioner, sets the
+//! stopping reference and the certificate of an early stop, and hands the system to the
+//! state of the active strategy, kept in the module of its algorithm ([`crate::pcg`],
+//! [`crate::reortho`], [`crate::girks`], [`crate::srks`], [`crate::adaptive`], and the
+//! direct ones).
 //!
 //! The first system of every iterative strategy is a plain PCG (with re-orthogonalisation
 //! for `PcgReortho` and `Girks`); what it leaves behind is used from the second system
@@ -10,22 +16,22 @@
 
 use std::time::Instant;
 
-use crate::adaptive::AdaptiveState;
+use crate::adaptive::AdaptiveStrategy;
 use crate::csr::{CsrMatrix, SymBlock};
-use crate::direct::DirectSolver;
+use crate::direct::{DirectStrategy, DirectUpdateStrategy};
 use crate::error::SolveError;
-use crate::girks::GirksBasis;
+use crate::girks::GirksStrategy;
 use crate::ic::{IcParams, IncompleteCholesky};
 use crate::kernels::Exec;
-use crate::op::Precond;
+use crate::ordering::Analysis;
 use crate::params::{Params, SolveInfo, StopRule, Strategy};
 use crate::pcg::{
-    CgWorkspace, DirStore, EarlyStop, Hooks, Lanczos, cg_core, check_vec, finish,
-    true_rel_residual, validate_matrix,
+    CgWorkspace, EarlyStop, PcgStrategy, check_vec, finish, true_rel_residual, validate_matrix,
 };
-use crate::ritz::{RitzSelection, ritz_values, select_ritz};
-use crate::srks::Projector;
-use crate::updown::{UpdatableCholesky, UpdownError, UpdownParams};
+use crate::reortho::ReorthoStrategy;
+use crate::ritz::RitzSelection;
+use crate::srks::SrksStrategy;
+use crate::strategy::{Context, Recycled, SequenceStrategy, System};
 
 type Observer = Box<dyn FnMut(usize, f64) + Send>;
 
@@ -42,26 +48,16 @@ pub struct SequenceSolver {
     /// Time and attempts of a [`SequenceSolver::rebuild_preconditioner`] call, reported
     /// with the next solve.
     rebuilt_ic: Option<(f64, usize)>,
-    direct: Option<DirectSolver>,
-    updatable: Option<UpdatableCholesky>,
-    projector: Option<Projector>,
-    ritz: Option<RitzSelection>,
-    girks: Option<GirksBasis>,
-    dirs: DirStore,
-    lanczos: Lanczos,
-    adapt: AdaptiveState,
-    last_iterations: usize,
+    /// The state of the active strategy, made by the first solve of a sequence.
+    state: Option<Box<dyn SequenceStrategy>>,
     /// The strategy that runs: `params.strategy`, or the choice of `Auto`.
     active: Strategy,
     chosen: Option<(Strategy, String)>,
     observer: Option<Observer>,
     /// Smallest Ritz value of `M⁻¹K⁰` (first system), for [`SequenceSolver::solve_certified`].
     lambda_min: Option<f64>,
-    /// `DirectUpdate`: the last solution and right-hand side.
-    last_u: Vec<f64>,
-    last_f: Vec<f64>,
-    /// A symbolic analysis for the next `DirectUpdate` factorisation.
-    analysis: Option<crate::ordering::Analysis>,
+    /// A symbolic analysis for the first `DirectUpdate` factorisation.
+    analysis: Option<Analysis>,
 }
 
 /// What the test of [`SequenceSolver::solve_certified`] sees after each iteration.
@@ -100,21 +96,11 @@ impl SequenceSolver {
             ic: None,
             refresh_ic: false,
             rebuilt_ic: None,
-            direct: None,
-            updatable: None,
-            projector: None,
-            ritz: None,
-            girks: None,
-            dirs: DirStore::default(),
-            lanczos: Lanczos::default(),
-            adapt: AdaptiveState::default(),
-            last_iterations: 0,
+            state: None,
             active: params.strategy,
             chosen: None,
             observer: None,
             lambda_min: None,
-            last_u: Vec::new(),
-            last_f: Vec::new(),
             analysis: None,
             params,
         }
@@ -176,8 +162,7 @@ impl SequenceSolver {
     /// [`SolveError::NonFinite`], [`SolveError::NotPositiveDefinite`]...); the previous
     /// preconditioner is then kept.
     pub fn rebuild_preconditioner(&mut self, k: &CsrMatrix) -> Result<(), SolveError> {
-        let direct = matches!(self.active, Strategy::Direct | Strategy::DirectUpdate);
-        if direct || self.ic.is_none() {
+        if is_direct(self.active) || self.ic.is_none() {
             return Ok(());
         }
         validate_matrix(k, self.n)?;
@@ -189,9 +174,8 @@ impl SequenceSolver {
         self.refresh_ic = false;
         // A new M: the Ritz pairs of the first system no longer describe M⁻¹K.
         self.lambda_min = None;
-        if matches!(self.active, Strategy::Srks | Strategy::SrksExplicit) {
-            self.projector = None;
-            self.ritz = None;
+        if let Some(s) = self.state.as_mut() {
+            s.preconditioner_rebuilt();
         }
         Ok(())
     }
@@ -215,19 +199,10 @@ impl SequenceSolver {
         self.ic = None;
         self.refresh_ic = false;
         self.rebuilt_ic = None;
-        self.direct = None;
-        self.updatable = None;
-        self.projector = None;
-        self.ritz = None;
-        self.girks = None;
-        self.dirs = DirStore::default();
-        self.lanczos = Lanczos::default();
-        self.adapt = AdaptiveState::default();
+        self.state = None;
         self.active = self.params.strategy;
         self.chosen = None;
         self.lambda_min = None;
-        self.last_u.clear();
-        self.last_f.clear();
     }
 
     /// Systems solved successfully since the start of the sequence.
@@ -240,7 +215,7 @@ impl SequenceSolver {
     /// the caller ran [`crate::auto::decide`] itself to log the choice), so that it is
     /// not repeated. It is checked against the matrix's pattern and ignored if it does
     /// not match.
-    pub fn reuse_analysis(&mut self, analysis: crate::ordering::Analysis) {
+    pub fn reuse_analysis(&mut self, analysis: Analysis) {
         self.analysis = Some(analysis);
     }
 
@@ -258,29 +233,27 @@ impl SequenceSolver {
 
     /// Ritz refreshes done by [`Strategy::SrksAdaptive`] in the current sequence.
     pub fn ritz_refreshes(&self) -> usize {
-        self.adapt.refreshes
+        self.space().refreshes
     }
 
     /// Size of the recycled space (Ritz vectors for SRKS, directions for GIRKS).
     pub fn recycled(&self) -> usize {
-        match self.active {
-            Strategy::Srks | Strategy::SrksExplicit | Strategy::SrksAdaptive => {
-                self.projector.as_ref().map_or(0, |p| p.r)
-            }
-            Strategy::Girks => self.girks.as_ref().map_or(0, |g| g.len()),
-            _ => 0,
-        }
+        self.space().size
     }
 
     /// The Ritz analysis of the first system (SRKS strategies), or of the first after a
     /// [`rebuild_preconditioner`](Self::rebuild_preconditioner), once it exists.
     pub fn ritz(&self) -> Option<&RitzSelection> {
-        self.ritz.as_ref()
+        self.space().ritz
     }
 
     /// Ritz values of the vectors in the SRKS recycled space (empty otherwise).
     pub fn kept_ritz_values(&self) -> &[f64] {
-        self.projector.as_ref().map_or(&[], |p| &p.values)
+        self.space().kept_values
+    }
+
+    fn space(&self) -> Recycled<'_> {
+        self.state.as_ref().map_or_else(Recycled::default, |s| s.recycled())
     }
 
     /// The incomplete Cholesky preconditioner in use, once built.
@@ -355,9 +328,8 @@ impl SequenceSolver {
         accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
     ) -> Result<SolveInfo, SolveError> {
         if let Err(e) = self.validate(k, f, u) {
-            // The explicit updates can no longer be chained from the stored CᵀK.
-            if let Some(p) = self.projector.as_mut() {
-                p.valid = false;
+            if let Some(s) = self.state.as_mut() {
+                s.missed_change();
             }
             return Err(e);
         }
@@ -380,11 +352,13 @@ impl SequenceSolver {
             self.chosen = Some((d.strategy, d.reason));
             self.analysis = d.analysis;
         }
-        let res = match self.active {
-            Strategy::Direct => self.solve_direct(k, f, u),
-            Strategy::DirectUpdate => self.solve_direct_update(k, f, change, u),
-            _ => self.solve_iterative(k, f, change, u, accept),
-        };
+        if self.state.is_none() {
+            self.state = Some(new_state(self.active, self.analysis.take()));
+        }
+        let sys = System { k, f, change };
+        let mut info = SolveInfo::default();
+        let res = self.dispatch(&sys, u, accept, &mut info);
+        let res = finish(res, info, u);
         if res.is_ok() {
             self.systems += 1;
         }
@@ -392,6 +366,113 @@ impl SequenceSolver {
             info.strategy = Some(self.active);
             info
         })
+    }
+
+    /// Prepares what the iterative strategies share (preconditioner, stopping reference,
+    /// certificate) and hands `sys` to the state of the active strategy.
+    fn dispatch(
+        &mut self,
+        sys: &System<'_>,
+        u: &mut [f64],
+        accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let iterative = !is_direct(self.active);
+        let (precond_built, tol_abs, mu) = if iterative {
+            let built = self.prepare_preconditioner(sys.k, info)?;
+            (built, self.tol_abs(sys, u), self.certify_mu())
+        } else {
+            (false, 0.0, None)
+        };
+        let mut certify;
+        let early_stop: Option<EarlyStop<'_>> = match (accept, mu) {
+            (Some(accept), Some(mu)) => {
+                certify = move |iteration: usize, u: &[f64], gz: f64| {
+                    accept(&Certificate {
+                        iteration,
+                        u,
+                        energy_error: (gz.max(0.0) / mu).sqrt(),
+                    })
+                };
+                Some(&mut certify)
+            }
+            _ => None,
+        };
+        let state = self.state.as_mut().expect("made by solve_with");
+        let mut cx = Context {
+            exec: &self.exec,
+            params: &self.params,
+            ws: &mut self.ws,
+            solved: self.systems,
+            precond: if iterative { self.ic.as_ref() } else { None },
+            precond_built,
+            tol_abs,
+            observer: self.observer.as_deref_mut(),
+            early_stop,
+            lambda_min: self.lambda_min,
+            rebuild_precond: false,
+        };
+        let res = state.solve(&mut cx, sys, u, info);
+        self.lambda_min = cx.lambda_min;
+        if cx.rebuild_precond {
+            self.refresh_ic = true;
+        }
+        res
+    }
+
+    /// Builds IC(ξ) on the first system, or after a refresh was asked for (paper §3.1:
+    /// built on `K⁰`, reused along the sequence), and reports it in `info`. Returns
+    /// whether it was built now.
+    fn prepare_preconditioner(
+        &mut self,
+        k: &CsrMatrix,
+        info: &mut SolveInfo,
+    ) -> Result<bool, SolveError> {
+        let built = self.ic.is_none() || self.refresh_ic;
+        if let Some((s, attempts)) = self.rebuilt_ic.take() {
+            info.precond_s = s;
+            info.precond_attempts = attempts;
+        }
+        if built {
+            let t = Instant::now();
+            let ic = self.build_ic(k)?;
+            info.precond_attempts += ic.attempts();
+            self.ic = Some(ic);
+            self.refresh_ic = false;
+            // A new M: the Ritz value of the first system no longer describes M⁻¹K.
+            if self.systems > 0 {
+                self.lambda_min = None;
+            }
+            info.precond_s += t.elapsed().as_secs_f64();
+        }
+        let ic = self.ic.as_ref().expect("built above");
+        info.precond_shift = ic.shift();
+        info.precond_nnz = ic.nnz();
+        Ok(built)
+    }
+
+    /// The absolute stopping threshold of [`StopRule`] for `sys` from the start `u`.
+    fn tol_abs(&mut self, sys: &System<'_>, u: &[f64]) -> f64 {
+        let p = &self.params;
+        let exec = &self.exec;
+        let nf = exec.norm(sys.f);
+        let g_ref = match p.stop {
+            StopRule::RelativeToRhs => nf,
+            StopRule::RelativeToInitialResidual if p.use_initial_guess => {
+                true_rel_residual(exec, sys.k, sys.f, u, &mut self.ws.t)
+                    * if nf > 0.0 { nf } else { 1.0 }
+            }
+            StopRule::RelativeToInitialResidual => nf,
+        };
+        p.tol * g_ref
+    }
+
+    /// The lower estimate of `λ_min(M⁻¹K)` of a certified early stop, when there is one.
+    fn certify_mu(&self) -> Option<f64> {
+        self.lambda_min
+            .filter(|_| self.systems > 0)
+            .map(|t| t * self.params.certify_safety)
+            .filter(|&mu| mu > 0.0 && mu.is_finite())
     }
 
     fn validate(&self, k: &CsrMatrix, f: &[f64], u: &[f64]) -> Result<(), SolveError> {
@@ -410,490 +491,23 @@ impl SequenceSolver {
         }
         Ok(())
     }
-
-    fn solve_direct(
-        &mut self,
-        k: &CsrMatrix,
-        f: &[f64],
-        u: &mut [f64],
-    ) -> Result<SolveInfo, SolveError> {
-        let mut info = SolveInfo::default();
-        let t = Instant::now();
-        if !self.direct.as_ref().is_some_and(|d| d.matches(k)) {
-            self.direct = Some(DirectSolver::new(k)?);
-        }
-        info.setup_s = t.elapsed().as_secs_f64();
-        let d = self.direct.as_mut().expect("built above");
-        let t = Instant::now();
-        d.factor(k)?;
-        info.precond_s = t.elapsed().as_secs_f64();
-        info.precond_nnz = d.nnz_l();
-        let t = Instant::now();
-        u.copy_from_slice(f);
-        d.solve_in_place(u);
-        info.iter_s = t.elapsed().as_secs_f64();
-        info.rel_residual = true_rel_residual(&self.exec, k, f, u, &mut self.ws.t);
-        Ok(info)
-    }
-
-    /// [`Strategy::DirectUpdate`]: the factor follows the explicit changes; a missing
-    /// change, a failed update, a change expected to cost more than a refactorisation
-    /// ([`refactor_is_cheaper`]) or a residual above `tol` triggers a refactorisation of
-    /// `k`.
-    fn solve_direct_update(
-        &mut self,
-        k: &CsrMatrix,
-        f: &[f64],
-        change: Option<&[SymBlock]>,
-        u: &mut [f64],
-    ) -> Result<SolveInfo, SolveError> {
-        let mut info = SolveInfo::default();
-        // One block and the same f as the last solve: u_new = u_old − K_new⁻¹ (ΔK u_old)
-        // (K_new u_new = f = K_old u_old), done in the update's own pass over the block's
-        // tree path (forward) plus one backward solve; `setup_s` then holds both.
-        let single = change.and_then(|ch| <&[SymBlock; 1]>::try_from(ch).ok());
-        let mut corrected = false;
-        let fresh = match (self.updatable.as_mut(), change) {
-            (Some(c), Some(changes))
-                if c.n() == k.nrows
-                    && self.systems > 0
-                    && !refactor_is_cheaper(c, changes, &self.params) =>
-            {
-                let t = Instant::now();
-                let mut failed = false;
-                match single {
-                    Some([b]) if self.last_u.len() == f.len() && self.last_f == f => {
-                        u.copy_from_slice(&self.last_u);
-                        match c.update_and_solve_change(b, u) {
-                            Ok(()) => corrected = true,
-                            Err(_) => failed = true,
-                        }
-                    }
-                    _ => {
-                        for b in changes {
-                            if c.update(b).is_err() {
-                                failed = true;
-                                break;
-                            }
-                        }
-                    }
-                }
-                info.setup_s = t.elapsed().as_secs_f64();
-                failed
-            }
-            _ => true,
-        };
-        if fresh {
-            let t = Instant::now();
-            match self.updatable.as_mut() {
-                Some(c) if c.n() == k.nrows => c.refactor(k).map_err(updown_error)?,
-                _ => {
-                    // A failed update is followed by a refactorisation, so no rollback.
-                    let up = UpdownParams {
-                        ordering: self.params.ordering,
-                        rollback: false,
-                        threads: self.params.threads,
-                        ..UpdownParams::default()
-                    };
-                    self.updatable = Some(
-                        UpdatableCholesky::with_analysis(k, up, self.analysis.take())
-                            .map_err(updown_error)?,
-                    );
-                }
-            }
-            info.precond_s = t.elapsed().as_secs_f64();
-            info.recomputed_projector = true;
-        }
-        let c = self.updatable.as_mut().expect("built above");
-        info.precond_nnz = c.stats().nnz_l;
-        let t = Instant::now();
-        if !corrected {
-            u.copy_from_slice(f);
-            c.solve_in_place(u).map_err(updown_error)?;
-        }
-        info.iter_s = t.elapsed().as_secs_f64();
-        info.rel_residual = true_rel_residual(&self.exec, k, f, u, &mut self.ws.t);
-        let accurate = info.rel_residual <= self.params.tol;
-        if !fresh && !accurate {
-            // Round-off accumulated over many updates: start again from `k`.
-            let t = Instant::now();
-            c.refactor(k).map_err(updown_error)?;
-            u.copy_from_slice(f);
-            c.solve_in_place(u).map_err(updown_error)?;
-            info.precond_s += t.elapsed().as_secs_f64();
-            info.recomputed_projector = true;
-            info.rel_residual = true_rel_residual(&self.exec, k, f, u, &mut self.ws.t);
-        }
-        self.last_u.clear();
-        self.last_u.extend_from_slice(u);
-        self.last_f.clear();
-        self.last_f.extend_from_slice(f);
-        Ok(info)
-    }
-
-    fn solve_iterative(
-        &mut self,
-        k: &CsrMatrix,
-        f: &[f64],
-        change: Option<&[SymBlock]>,
-        u: &mut [f64],
-        accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
-    ) -> Result<SolveInfo, SolveError> {
-        let n = k.nrows;
-        let p = &self.params;
-        let mut info = SolveInfo::default();
-        let strategy = self.active;
-        let adaptive = strategy == Strategy::SrksAdaptive;
-        let ic_built = self.ic.is_none() || self.refresh_ic;
-        // Preconditioner (paper §3.1: built on K⁰, reused along the sequence).
-        if let Some((s, attempts)) = self.rebuilt_ic.take() {
-            info.precond_s = s;
-            info.precond_attempts = attempts;
-        }
-        if ic_built {
-            let t = Instant::now();
-            let ic = self.build_ic(k)?;
-            info.precond_attempts += ic.attempts();
-            self.ic = Some(ic);
-            self.refresh_ic = false;
-            // A new M: the Ritz value of the first system no longer describes M⁻¹K.
-            if self.systems > 0 {
-                self.lambda_min = None;
-            }
-            info.precond_s += t.elapsed().as_secs_f64();
-        }
-        let ic = self.ic.as_ref().expect("built above");
-        info.precond_shift = ic.shift();
-        info.precond_nnz = ic.nnz();
-        let m: &dyn Precond = ic;
-        let exec = &self.exec;
-        let nf = exec.norm(f);
-        let g_ref = match p.stop {
-            StopRule::RelativeToRhs => nf,
-            StopRule::RelativeToInitialResidual if p.use_initial_guess => {
-                true_rel_residual(exec, k, f, u, &mut self.ws.t) * if nf > 0.0 { nf } else { 1.0 }
-            }
-            StopRule::RelativeToInitialResidual => nf,
-        };
-        let tol_abs = p.tol * g_ref;
-        let max_iter = p.max_iter;
-        let observer = self.observer.as_deref_mut();
-        let mu = self
-            .lambda_min
-            .filter(|_| self.systems > 0)
-            .map(|t| t * p.certify_safety)
-            .filter(|&mu| mu > 0.0 && mu.is_finite());
-        let mut certify;
-        let mut early_stop: Option<EarlyStop<'_>> = match (accept, mu) {
-            (Some(accept), Some(mu)) => {
-                certify = move |iteration: usize, u: &[f64], gz: f64| {
-                    accept(&Certificate {
-                        iteration,
-                        u,
-                        energy_error: (gz.max(0.0) / mu).sqrt(),
-                    })
-                };
-                Some(&mut certify)
-            }
-            _ => None,
-        };
-        let first = self.systems == 0;
-        let res = match strategy {
-            Strategy::Pcg => {
-                // The first system's Lanczos coefficients give λ_min(M⁻¹K⁰) (no vectors);
-                // after a rebuilt preconditioner, the next system's give it for the new M.
-                let estimate = first || self.lambda_min.is_none();
-                if estimate {
-                    self.lanczos.clear(n);
-                    self.lanczos.v_limit = Some(0);
-                    self.lanczos.alpha.reserve(max_iter.min(1 << 16));
-                    self.lanczos.beta.reserve(max_iter.min(1 << 16));
-                }
-                let r = cg_core(
-                    exec,
-                    k,
-                    m,
-                    f,
-                    u,
-                    &mut self.ws,
-                    tol_abs,
-                    max_iter,
-                    Hooks {
-                        observer,
-                        early_stop: early_stop.take(),
-                        lanczos: if estimate {
-                            Some(&mut self.lanczos)
-                        } else {
-                            None
-                        },
-                        ..Default::default()
-                    },
-                    &mut info,
-                );
-                if r.is_ok() && estimate {
-                    let lz = &self.lanczos;
-                    self.lambda_min = ritz_values(&lz.alpha, &lz.beta, lz.alpha.len())
-                        .last()
-                        .copied();
-                }
-                r
-            }
-            Strategy::PcgReortho => {
-                self.dirs.clear(n);
-                cg_core(
-                    exec,
-                    k,
-                    m,
-                    f,
-                    u,
-                    &mut self.ws,
-                    tol_abs,
-                    max_iter,
-                    Hooks {
-                        observer,
-                        reortho: Some(&mut self.dirs),
-                        ..Default::default()
-                    },
-                    &mut info,
-                )
-            }
-            Strategy::Girks => {
-                self.dirs.clear(n);
-                if let Some(basis) = self.girks.as_mut() {
-                    let t = Instant::now();
-                    residual(exec, k, f, u, &mut self.ws.t);
-                    basis.coarse(exec, &self.ws.t, u);
-                    info.setup_s += t.elapsed().as_secs_f64();
-                    info.recycled = basis.len();
-                    cg_core(
-                        exec,
-                        k,
-                        m,
-                        f,
-                        u,
-                        &mut self.ws,
-                        tol_abs,
-                        max_iter,
-                        Hooks {
-                            observer,
-                            reortho: Some(&mut self.dirs),
-                            correction: Some(basis),
-                            ..Default::default()
-                        },
-                        &mut info,
-                    )
-                } else {
-                    let r = cg_core(
-                        exec,
-                        k,
-                        m,
-                        f,
-                        u,
-                        &mut self.ws,
-                        tol_abs,
-                        max_iter,
-                        Hooks {
-                            observer,
-                            reortho: Some(&mut self.dirs),
-                            ..Default::default()
-                        },
-                        &mut info,
-                    );
-                    if r.is_ok() {
-                        let mut dirs = std::mem::take(&mut self.dirs);
-                        if let Some(cap) = p.max_recycled {
-                            dirs.truncate(cap);
-                        }
-                        dirs.w.shrink_to_fit();
-                        dirs.kw.shrink_to_fit();
-                        self.girks = Some(GirksBasis::new(dirs));
-                    }
-                    r
-                }
-            }
-            Strategy::Srks | Strategy::SrksExplicit | Strategy::SrksAdaptive => {
-                let explicit = strategy != Strategy::Srks;
-                if let Some(proj) = self.projector.as_mut() {
-                    let t = Instant::now();
-                    let mut recomputed = false;
-                    if explicit {
-                        let refresh = p
-                            .srks_refresh_every
-                            .is_some_and(|e| proj.systems_since_refresh + 1 >= e.max(1));
-                        let updated = match change {
-                            Some(ch) if proj.valid && !refresh => proj.update(ch),
-                            _ => false,
-                        };
-                        if !updated {
-                            proj.recompute(exec, k);
-                            recomputed = true;
-                        } else {
-                            proj.systems_since_refresh += 1;
-                        }
-                    } else {
-                        proj.recompute(exec, k);
-                    }
-                    if !proj.factor() && explicit && !recomputed {
-                        proj.recompute(exec, k);
-                        recomputed = true;
-                        proj.factor();
-                    }
-                    info.recomputed_projector = explicit && recomputed;
-                    if adaptive {
-                        self.adapt
-                            .initial_guess(exec, k, change, f, u, &mut self.ws.t, &mut info);
-                    }
-                    residual(exec, k, f, u, &mut self.ws.t);
-                    proj.coarse(exec, &self.ws.t, u);
-                    let record = adaptive && self.adapt.plan_refresh;
-                    if record {
-                        // Reserved here so that recording allocates nothing in the loop.
-                        let last = self.last_iterations;
-                        let limit = self.adapt.record_limit(last, max_iter);
-                        self.lanczos.clear(n);
-                        self.lanczos.v_limit = Some(limit);
-                        self.lanczos.v.reserve(limit * n);
-                        self.lanczos.alpha.reserve(max_iter.min(4 * limit));
-                        self.lanczos.beta.reserve(max_iter.min(4 * limit));
-                    }
-                    info.setup_s += t.elapsed().as_secs_f64();
-                    info.recycled = if proj.usable { proj.r } else { 0 };
-                    let r = cg_core(
-                        exec,
-                        k,
-                        m,
-                        f,
-                        u,
-                        &mut self.ws,
-                        tol_abs,
-                        max_iter,
-                        Hooks {
-                            observer,
-                            early_stop: early_stop.take(),
-                            correction: Some(&mut *proj),
-                            lanczos: if record {
-                                Some(&mut self.lanczos)
-                            } else {
-                                None
-                            },
-                            ..Default::default()
-                        },
-                        &mut info,
-                    );
-                    if r.is_ok() && adaptive {
-                        let t = Instant::now();
-                        info.ritz_added = self.adapt.after_deflated(
-                            exec,
-                            k,
-                            proj,
-                            &mut self.lanczos,
-                            info.iterations,
-                            &p.adaptive,
-                        );
-                        info.setup_s += t.elapsed().as_secs_f64();
-                    }
-                    r
-                } else {
-                    self.lanczos.clear(n);
-                    let limit = (p.lanczos_memory_mib << 20) / (8 * n.max(1));
-                    self.lanczos.v_limit = Some(limit.max(1));
-                    let r = cg_core(
-                        exec,
-                        k,
-                        m,
-                        f,
-                        u,
-                        &mut self.ws,
-                        tol_abs,
-                        max_iter,
-                        Hooks {
-                            observer,
-                            lanczos: Some(&mut self.lanczos),
-                            ..Default::default()
-                        },
-                        &mut info,
-                    );
-                    if r.is_ok() {
-                        let t = Instant::now();
-                        let lz = &self.lanczos;
-                        // Ritz pairs of the recorded steps only (all of them unless the
-                        // memory cap stopped the recording).
-                        let steps = lz.recorded().min(lz.alpha.len());
-                        let sel =
-                            select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, p.max_recycled);
-                        let mut proj = Projector::from_ritz(lz, &sel);
-                        if explicit {
-                            proj.recompute(exec, k);
-                        }
-                        self.adapt.r1 = proj.r;
-                        self.lambda_min = sel.all_values.last().copied();
-                        self.projector = Some(proj);
-                        self.ritz = Some(sel);
-                        // The Lanczos vectors (p × n) are no longer needed.
-                        self.lanczos = Lanczos::default();
-                        info.setup_s += t.elapsed().as_secs_f64();
-                    }
-                    r
-                }
-            }
-            Strategy::Direct | Strategy::DirectUpdate | Strategy::Auto => {
-                unreachable!("handled by solve_direct and solve_direct_update; Auto resolved")
-            }
-        };
-        info.rel_residual = true_rel_residual(exec, k, f, u, &mut self.ws.t);
-        if res.is_ok() {
-            self.last_iterations = info.iterations;
-            if adaptive {
-                let t = Instant::now();
-                let ap = &self.params.adaptive;
-                self.adapt.push_solution(exec, k, u, ap.fischer);
-                if self.adapt.ic_rule(info.iterations, ic_built, ap) {
-                    self.refresh_ic = true;
-                }
-                info.setup_s += t.elapsed().as_secs_f64();
-            }
-        }
-        finish(res, info, u)
-    }
 }
 
-/// `t = f − K u`.
-fn residual(exec: &Exec, k: &CsrMatrix, f: &[f64], u: &[f64], t: &mut [f64]) {
-    exec.spmv(k, u, t);
-    for (ti, fi) in t.iter_mut().zip(f) {
-        *ti = fi - *ti;
-    }
+fn is_direct(s: Strategy) -> bool {
+    matches!(s, Strategy::Direct | Strategy::DirectUpdate)
 }
 
-/// Whether absorbing `changes` one by one is expected to take longer than a numeric
-/// factorisation. A fragment pinned in one step brings one block per dof (tens of
-/// thousands when half a specimen is cut free), where a single refactorisation is far
-/// cheaper.
-///
-/// The estimate uses counts only, never measured times, so the decision (and with it
-/// every bit of the results) does not depend on the machine's load: a factorisation costs
-/// `Σ c² / F` seconds, an update `16 B` per entry of L it rewrites (read and written) at
-/// the bandwidth `B` (`F`, `B`: the [`AutoParams`](crate::AutoParams) constants), with
-/// the entries counted over the updates absorbed so far; before any, an update is taken
-/// as 1/64 of a factorisation (the ratio measured on a 240k-dof lattice).
-fn refactor_is_cheaper(c: &UpdatableCholesky, changes: &[SymBlock], p: &Params) -> bool {
-    let st = c.stats();
-    let factor_s = st.factor_flops / p.auto.factor_rate;
-    let per_update_s = if st.updates_since_refactor > 0 {
-        16.0 * st.update_entries_since_refactor as f64
-            / st.updates_since_refactor as f64
-            / p.auto.bandwidth
-    } else {
-        factor_s / 64.0
-    };
-    changes.len() as f64 * per_update_s > factor_s
-}
-
-fn updown_error(e: UpdownError) -> SolveError {
-    match e {
-        UpdownError::NotPositiveDefinite { dof, .. } => {
-            SolveError::NotPositiveDefinite { pivot: dof }
-        }
-        other => SolveError::Factorization(other.to_string()),
+/// The state of `strategy` for a new sequence (`Auto` already resolved).
+fn new_state(strategy: Strategy, analysis: Option<Analysis>) -> Box<dyn SequenceStrategy> {
+    match strategy {
+        Strategy::Pcg => Box::<PcgStrategy>::default(),
+        Strategy::PcgReortho => Box::<ReorthoStrategy>::default(),
+        Strategy::Girks => Box::<GirksStrategy>::default(),
+        Strategy::Srks => Box::new(SrksStrategy::new(false)),
+        Strategy::SrksExplicit => Box::new(SrksStrategy::new(true)),
+        Strategy::SrksAdaptive => Box::<AdaptiveStrategy>::default(),
+        Strategy::Direct => Box::<DirectStrategy>::default(),
+        Strategy::DirectUpdate => Box::new(DirectUpdateStrategy::new(analysis)),
+        Strategy::Auto => unreachable!("Auto is resolved before the state is made"),
     }
 }

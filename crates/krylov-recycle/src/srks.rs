@@ -45,10 +45,15 @@
 //! - C. Rey, F. Risler (1998), P. Gosselet, C. Rey (2002): see [`crate::ritz`].
 //! - Gavoille, Delaplace, Rey, EJCM 18 (2009), Algorithms 2–3, §3.3.1–3.3.2.
 
+use std::time::Instant;
+
 use crate::csr::{CsrMatrix, SymBlock};
+use crate::error::SolveError;
 use crate::kernels::Exec;
-use crate::pcg::{Lanczos, ZCorrection};
-use crate::ritz::RitzSelection;
+use crate::params::SolveInfo;
+use crate::pcg::{Hooks, Lanczos, ZCorrection, residual};
+use crate::ritz::{RitzSelection, select_ritz};
+use crate::strategy::{Context, Recycled, SequenceStrategy, System};
 
 /// The augmented-CG projector state.
 #[derive(Debug, Clone, Default)]
@@ -305,6 +310,187 @@ impl ZCorrection for Projector {
         exec.rows_dot(&self.ck, z, &mut self.s);
         dense_cholesky_solve(&self.chol, self.r, &mut self.s);
         exec.rows_sub(&self.c, &self.s, z);
+    }
+}
+
+impl Projector {
+    /// Brings `CᵀK` and `CᵀKC` to the matrix of `sys` and factors `CᵀKC`: by the
+    /// explicit update of §3.3.2 when `explicit`, a change is given, the state describes
+    /// the previous matrix and no periodic refresh (`refresh_every`) is due; otherwise,
+    /// or when the updated `CᵀKC` does not factor, recomputed from `K` (§3.3.1). Sets
+    /// `info.recomputed_projector` when an explicit projector had to be recomputed.
+    pub fn prepare(
+        &mut self,
+        exec: &Exec,
+        sys: &System<'_>,
+        explicit: bool,
+        refresh_every: Option<usize>,
+        info: &mut SolveInfo,
+    ) {
+        let k = sys.k;
+        let mut recomputed = false;
+        if explicit {
+            let refresh =
+                refresh_every.is_some_and(|e| self.systems_since_refresh + 1 >= e.max(1));
+            let updated = match sys.change {
+                Some(ch) if self.valid && !refresh => self.update(ch),
+                _ => false,
+            };
+            if !updated {
+                self.recompute(exec, k);
+                recomputed = true;
+            } else {
+                self.systems_since_refresh += 1;
+            }
+        } else {
+            self.recompute(exec, k);
+        }
+        if !self.factor() && explicit && !recomputed {
+            self.recompute(exec, k);
+            recomputed = true;
+            self.factor();
+        }
+        info.recomputed_projector = explicit && recomputed;
+    }
+}
+
+/// Algorithm 2 on `sys` with a prepared projector: `u_0 = u_s + C (CᵀKC)⁻¹ Cᵀ (f − K
+/// u_s)`, then CG with `z = P M⁻¹ g`, recording the Lanczos data into `lanczos` when
+/// given. `setup` is when the set-up of this system began (reported in `setup_s`).
+pub(crate) fn deflated_cg(
+    cx: &mut Context<'_>,
+    proj: &mut Projector,
+    sys: &System<'_>,
+    u: &mut [f64],
+    lanczos: Option<&mut Lanczos>,
+    setup: Instant,
+    info: &mut SolveInfo,
+) -> Result<(), SolveError> {
+    residual(cx.exec, sys.k, sys.f, u, &mut cx.ws.t);
+    proj.coarse(cx.exec, &cx.ws.t, u);
+    info.setup_s += setup.elapsed().as_secs_f64();
+    info.recycled = if proj.usable { proj.r } else { 0 };
+    let hooks = Hooks {
+        correction: Some(proj),
+        lanczos,
+        ..Default::default()
+    };
+    cx.cg(sys, u, hooks, true, info)
+}
+
+/// [`Strategy::Srks`](crate::Strategy::Srks) and
+/// [`Strategy::SrksExplicit`](crate::Strategy::SrksExplicit) in a sequence: the first
+/// system (and the first after a new preconditioner) is a plain PCG whose Lanczos data
+/// give the Ritz vectors of Algorithm 3; every later one runs Algorithm 2 on them.
+#[derive(Debug, Default)]
+pub(crate) struct SrksStrategy {
+    /// Update `CᵀK`, `CᵀKC` from the explicit changes (§3.3.2).
+    pub explicit: bool,
+    pub projector: Option<Projector>,
+    /// The Ritz analysis the projector was built from.
+    pub ritz: Option<RitzSelection>,
+    /// The Lanczos data of the run being recorded.
+    pub lanczos: Lanczos,
+}
+
+impl SrksStrategy {
+    pub fn new(explicit: bool) -> Self {
+        Self {
+            explicit,
+            ..Self::default()
+        }
+    }
+
+    /// Algorithm 3: a PCG run recording its Lanczos vectors (up to
+    /// `Params::lanczos_memory_mib`), whose converged Ritz vectors (threshold
+    /// `Params::delta`, at most `Params::max_recycled`) become the projector; their
+    /// smallest Ritz value estimates `λ_min(M⁻¹K)`.
+    pub fn first_system(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let n = sys.k.nrows;
+        let p = cx.params;
+        self.lanczos.clear(n);
+        let limit = (p.lanczos_memory_mib << 20) / (8 * n.max(1));
+        self.lanczos.v_limit = Some(limit.max(1));
+        let hooks = Hooks {
+            lanczos: Some(&mut self.lanczos),
+            ..Default::default()
+        };
+        let r = cx.cg(sys, u, hooks, false, info);
+        if r.is_ok() {
+            let t = Instant::now();
+            let lz = &self.lanczos;
+            // Ritz pairs of the recorded steps only (all of them unless the memory cap
+            // stopped the recording).
+            let steps = lz.recorded().min(lz.alpha.len());
+            let sel = select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, p.max_recycled);
+            let mut proj = Projector::from_ritz(lz, &sel);
+            if self.explicit {
+                proj.recompute(cx.exec, sys.k);
+            }
+            cx.lambda_min = sel.all_values.last().copied();
+            self.projector = Some(proj);
+            self.ritz = Some(sel);
+            // The Lanczos vectors (p × n) are no longer needed.
+            self.lanczos = Lanczos::default();
+            info.setup_s += t.elapsed().as_secs_f64();
+        }
+        r
+    }
+
+    /// What the accessors of the sequence solver report.
+    pub fn recycled_space(&self, refreshes: usize) -> Recycled<'_> {
+        Recycled {
+            size: self.projector.as_ref().map_or(0, |p| p.r),
+            ritz: self.ritz.as_ref(),
+            kept_values: self.projector.as_ref().map_or(&[], |p| &p.values),
+            refreshes,
+        }
+    }
+}
+
+impl SequenceStrategy for SrksStrategy {
+    fn solve(
+        &mut self,
+        cx: &mut Context<'_>,
+        sys: &System<'_>,
+        u: &mut [f64],
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let Some(proj) = self.projector.as_mut() else {
+            return self.first_system(cx, sys, u, info);
+        };
+        let t = Instant::now();
+        proj.prepare(
+            cx.exec,
+            sys,
+            self.explicit,
+            cx.params.srks_refresh_every,
+            info,
+        );
+        deflated_cg(cx, proj, sys, u, None, t, info)
+    }
+
+    /// The Ritz vectors approximate eigenvectors of the old `M⁻¹K`, so the next solve
+    /// harvests new ones, as a first system does.
+    fn preconditioner_rebuilt(&mut self) {
+        self.projector = None;
+        self.ritz = None;
+    }
+
+    fn missed_change(&mut self) {
+        if let Some(p) = self.projector.as_mut() {
+            p.valid = false;
+        }
+    }
+
+    fn recycled(&self) -> Recycled<'_> {
+        self.recycled_space(0)
     }
 }
 

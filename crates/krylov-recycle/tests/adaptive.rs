@@ -13,9 +13,10 @@
 //! stays below 1e-6), so `κ·tol` bounds the error by ~1e-2 in the worst case; 1e-5 is
 //! the measured worst error times ten.
 
+use krylov_recycle::updown::UpdatableCholesky;
 use krylov_recycle::updown::synthetic::{self, Lattice2d};
 use krylov_recycle::{
-    AdaptiveParams, AutoParams, CsrMatrix, DirectSolver, Params, SequenceSolver, SolveInfo,
+    AdaptiveParams, AutoParams, CsrMatrix, Params, SequenceSolver, SolveInfo,
     Strategy, SymBlock,
 };
 
@@ -119,11 +120,11 @@ fn run(params: Params) -> Run {
     }
 }
 
-/// Fresh factorisation of every system (faer, independent of `updown`).
+/// Fresh factorisation of every system, solved by faer's own triangular solves: no
+/// up/downdate and none of `updown`'s solve kernels.
 fn direct_solutions() -> Vec<Vec<f64>> {
     let (lat, f, steps) = crack_sequence();
     let mut k: CsrMatrix = lat.matrix.clone();
-    let mut d = DirectSolver::new(&k).unwrap();
     let mut out = Vec::new();
     for s in 0..SYSTEMS {
         if s > 0 {
@@ -131,9 +132,9 @@ fn direct_solutions() -> Vec<Vec<f64>> {
                 synthetic::add_block(&mut k, &synthetic::removal(&lat.elements[e]), 1.0);
             }
         }
-        d.factor(&k).unwrap();
+        let mut d = UpdatableCholesky::new(&k).unwrap();
         let mut x = f.clone();
-        d.solve_in_place(&mut x);
+        d.solve_in_place_faer(&mut x).unwrap();
         out.push(x);
     }
     out

@@ -3,7 +3,7 @@ mod common;
 
 use common::*;
 use faer::Side;
-use krylov_recycle::pcg::{CgWorkspace, pcg};
+use krylov_recycle::pcg::{CgWorkspace, PcgParams, pcg};
 use krylov_recycle::{
     CsrMatrix, Exec, IcParams, IncompleteCholesky, MatrixError, Params, SequenceSolver, Strategy,
     SymBlock,
@@ -260,7 +260,7 @@ fn scaled_ic_is_invariant_under_a_diagonal_change_of_units() {
             m,
             &f,
             &mut u,
-            &Params::default(),
+            &PcgParams::default(),
             &mut CgWorkspace::default(),
         );
         info.unwrap().iterations

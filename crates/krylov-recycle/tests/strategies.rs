@@ -2,7 +2,7 @@
 mod common;
 
 use common::*;
-use krylov_recycle::pcg::{CgWorkspace, pcg};
+use krylov_recycle::pcg::{CgWorkspace, PcgParams, pcg};
 use krylov_recycle::{
     Certificate, CsrMatrix, IdentityPrecond, MatrixError, Params, SequenceSolver, SolveError,
     StopRule, Strategy, SymBlock,
@@ -209,7 +209,7 @@ fn indefinite_breaks_down() {
         &IdentityPrecond,
         &f,
         &mut u,
-        &Params::default(),
+        &PcgParams::default(),
         &mut CgWorkspace::new(n),
     );
     assert!(
