@@ -35,9 +35,9 @@ use crate::error::SolveError;
 use crate::kernels::{Exec, positive};
 use crate::op::{LinOp, Precond};
 use crate::params::{Params, SolveInfo, StopRule};
+pub(crate) use crate::reortho::DirStore;
 use crate::ritz::ritz_values;
 use crate::strategy::{Context, SequenceStrategy, System};
-pub(crate) use crate::reortho::DirStore;
 
 /// Vectors reused by every solve of dimension `n`.
 #[derive(Debug, Clone, Default)]

@@ -253,7 +253,9 @@ impl SequenceSolver {
     }
 
     fn space(&self) -> Recycled<'_> {
-        self.state.as_ref().map_or_else(Recycled::default, |s| s.recycled())
+        self.state
+            .as_ref()
+            .map_or_else(Recycled::default, |s| s.recycled())
     }
 
     /// The incomplete Cholesky preconditioner in use, once built.

@@ -330,8 +330,7 @@ impl Projector {
         let k = sys.k;
         let mut recomputed = false;
         if explicit {
-            let refresh =
-                refresh_every.is_some_and(|e| self.systems_since_refresh + 1 >= e.max(1));
+            let refresh = refresh_every.is_some_and(|e| self.systems_since_refresh + 1 >= e.max(1));
             let updated = match sys.change {
                 Some(ch) if self.valid && !refresh => self.update(ch),
                 _ => false,

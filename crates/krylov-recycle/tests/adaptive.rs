@@ -16,8 +16,7 @@
 use krylov_recycle::updown::UpdatableCholesky;
 use krylov_recycle::updown::synthetic::{self, Lattice2d};
 use krylov_recycle::{
-    AdaptiveParams, AutoParams, CsrMatrix, Params, SequenceSolver, SolveInfo,
-    Strategy, SymBlock,
+    AdaptiveParams, AutoParams, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
 };
 
 const NX: usize = 80;
