@@ -272,6 +272,14 @@ impl Workspace {
     }
 }
 
+/// The columns of the factor finished so far.
+struct Columns {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<u32>,
+    values: Vec<f64>,
+    diag: Vec<f64>,
+}
+
 /// One factorisation attempt of `S A S + shift·diag(S A S)`, `S = diag(scale)` (the
 /// identity when `scale` is empty); `Err(j)` at a failed pivot `j`.
 fn factor(
@@ -287,116 +295,159 @@ fn factor(
     ws.mark.fill(NONE);
     ws.head.fill(NONE);
     let est = a.nnz() / 2 + n;
-    let mut col_ptr = Vec::with_capacity(n + 1);
-    let mut row_idx: Vec<u32> = Vec::with_capacity(est);
-    let mut values: Vec<f64> = Vec::with_capacity(est);
-    let mut diag = vec![0.0; n];
-    col_ptr.push(0);
+    let mut l = Columns {
+        col_ptr: Vec::with_capacity(n + 1),
+        row_idx: Vec::with_capacity(est),
+        values: Vec::with_capacity(est),
+        diag: vec![0.0; n],
+    };
+    l.col_ptr.push(0);
+    for j in 0..n {
+        let (ajj, norm1) = load_column(a, scale, shift, j, ws);
+        update_column(j, &l, ws);
+        let d = ws.w[j];
+        if !(d.is_finite() && d > f64::EPSILON * ajj.abs() && d > 0.0) {
+            return Err(j);
+        }
+        let ljj = d.sqrt();
+        l.diag[j] = ljj;
+        store_column(j, ljj, xi * norm1, cap, &mut l, ws)?;
+    }
+    Ok(IncompleteCholesky {
+        n,
+        col_ptr: l.col_ptr,
+        row_idx: l.row_idx,
+        values: l.values,
+        diag: l.diag,
+        shift,
+        attempts: 0,
+    })
+}
+
+/// Loads column `j` of the scaled, shifted matrix, `A(j:n, j) = A(j, j:n)ᵀ`, into the
+/// accumulator; returns its (shifted) diagonal and its 1-norm.
+fn load_column(
+    a: &CsrMatrix,
+    scale: &[f64],
+    shift: f64,
+    j: usize,
+    ws: &mut Workspace,
+) -> (f64, f64) {
+    let Workspace { w, mark, list, .. } = ws;
+    let ju = j as u32;
+    list.clear();
+    let (cols, vals) = a.row(j);
+    let start = cols.partition_point(|&c| c < ju);
+    let mut ajj = 0.0;
+    let mut norm1 = 0.0;
+    mark[j] = ju;
+    w[j] = 0.0;
+    let sj = scale.get(j).copied();
+    for (&c, &v) in cols[start..].iter().zip(&vals[start..]) {
+        let v = match sj {
+            Some(sj) => sj * v * scale[c as usize],
+            None => v,
+        };
+        if c == ju {
+            ajj = v * (1.0 + shift);
+            w[j] = ajj;
+            norm1 += ajj.abs();
+        } else {
+            mark[c as usize] = ju;
+            w[c as usize] = v;
+            list.push(c);
+            norm1 += v.abs();
+        }
+    }
+    (ajj, norm1)
+}
+
+/// Left-looking update of column `j` by the finished columns `k` with `L_jk ≠ 0` (the
+/// list of `head[j]`), each of which then moves to the list of its next row.
+fn update_column(j: usize, l: &Columns, ws: &mut Workspace) {
     let Workspace {
         w,
         mark,
+        list,
+        head,
+        next,
+        pos,
+        ..
+    } = ws;
+    let ju = j as u32;
+    let mut k = head[j];
+    while k != NONE {
+        let ku = k as usize;
+        let nk = next[ku];
+        let p = pos[ku];
+        let end = l.col_ptr[ku + 1];
+        let ljk = l.values[p];
+        for q in p..end {
+            let i = l.row_idx[q];
+            let iu = i as usize;
+            if mark[iu] != ju {
+                mark[iu] = ju;
+                w[iu] = 0.0;
+                list.push(i);
+            }
+            w[iu] -= l.values[q] * ljk;
+        }
+        if p + 1 < end {
+            pos[ku] = p + 1;
+            let r = l.row_idx[p + 1] as usize;
+            next[ku] = head[r];
+            head[r] = k;
+        }
+        k = nk;
+    }
+}
+
+/// Divides the off-diagonal entries of column `j` by its pivot `ljj`, drops those below
+/// `thr`, keeps the `cap` largest, stores them by row and links the column to the list
+/// of its first row. `Err(j)` for a non-finite entry.
+fn store_column(
+    j: usize,
+    ljj: f64,
+    thr: f64,
+    cap: usize,
+    l: &mut Columns,
+    ws: &mut Workspace,
+) -> Result<(), usize> {
+    let Workspace {
+        w,
         list,
         cand,
         head,
         next,
         pos,
+        ..
     } = ws;
-    for j in 0..n {
-        let ju = j as u32;
-        list.clear();
-        // Load A(j:n, j) = A(j, j:n)ᵀ.
-        let (cols, vals) = a.row(j);
-        let start = cols.partition_point(|&c| c < ju);
-        let mut ajj = 0.0;
-        let mut norm1 = 0.0;
-        mark[j] = ju;
-        w[j] = 0.0;
-        let sj = scale.get(j).copied();
-        for (&c, &v) in cols[start..].iter().zip(&vals[start..]) {
-            let v = match sj {
-                Some(sj) => sj * v * scale[c as usize],
-                None => v,
-            };
-            if c == ju {
-                ajj = v * (1.0 + shift);
-                w[j] = ajj;
-                norm1 += ajj.abs();
-            } else {
-                mark[c as usize] = ju;
-                w[c as usize] = v;
-                list.push(c);
-                norm1 += v.abs();
-            }
-        }
-        // Left-looking updates from the columns k with L_jk ≠ 0.
-        let mut k = head[j];
-        while k != NONE {
-            let ku = k as usize;
-            let nk = next[ku];
-            let p = pos[ku];
-            let end = col_ptr[ku + 1];
-            let ljk = values[p];
-            for q in p..end {
-                let i = row_idx[q];
-                let iu = i as usize;
-                if mark[iu] != ju {
-                    mark[iu] = ju;
-                    w[iu] = 0.0;
-                    list.push(i);
-                }
-                w[iu] -= values[q] * ljk;
-            }
-            if p + 1 < end {
-                pos[ku] = p + 1;
-                let r = row_idx[p + 1] as usize;
-                next[ku] = head[r];
-                head[r] = k;
-            }
-            k = nk;
-        }
-        let d = w[j];
-        if !(d.is_finite() && d > f64::EPSILON * ajj.abs() && d > 0.0) {
+    cand.clear();
+    for &i in list.iter() {
+        let v = w[i as usize] / ljj;
+        if !v.is_finite() {
             return Err(j);
         }
-        let ljj = d.sqrt();
-        diag[j] = ljj;
-        // Drop, cap, sort.
-        cand.clear();
-        let thr = xi * norm1;
-        for &i in list.iter() {
-            let v = w[i as usize] / ljj;
-            if !v.is_finite() {
-                return Err(j);
-            }
-            if v.abs() >= thr {
-                cand.push((i, v));
-            }
-        }
-        if cand.len() > cap {
-            cand.select_nth_unstable_by(cap, |x, y| y.1.abs().total_cmp(&x.1.abs()));
-            cand.truncate(cap);
-        }
-        cand.sort_unstable_by_key(|x| x.0);
-        let s = row_idx.len();
-        for &(i, v) in cand.iter() {
-            row_idx.push(i);
-            values.push(v);
-        }
-        col_ptr.push(row_idx.len());
-        if !cand.is_empty() {
-            pos[j] = s;
-            let r = cand[0].0 as usize;
-            next[j] = head[r];
-            head[r] = ju;
+        if v.abs() >= thr {
+            cand.push((i, v));
         }
     }
-    Ok(IncompleteCholesky {
-        n,
-        col_ptr,
-        row_idx,
-        values,
-        diag,
-        shift,
-        attempts: 0,
-    })
+    if cand.len() > cap {
+        cand.select_nth_unstable_by(cap, |x, y| y.1.abs().total_cmp(&x.1.abs()));
+        cand.truncate(cap);
+    }
+    cand.sort_unstable_by_key(|x| x.0);
+    let s = l.row_idx.len();
+    for &(i, v) in cand.iter() {
+        l.row_idx.push(i);
+        l.values.push(v);
+    }
+    l.col_ptr.push(l.row_idx.len());
+    if !cand.is_empty() {
+        pos[j] = s;
+        let r = cand[0].0 as usize;
+        next[j] = head[r];
+        head[r] = j as u32;
+    }
+    Ok(())
 }
