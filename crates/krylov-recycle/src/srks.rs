@@ -523,6 +523,13 @@ pub(crate) fn ritz_rows(lz: &Lanczos, sel: &RitzSelection) -> Vec<f64> {
 }
 
 /// In-place lower Cholesky of the row-major `r × r` matrix `a` (upper part zeroed).
+///
+/// Written out rather than calling faer's dense `cholesky_in_place`, so that results stay
+/// bitwise reproducible: faer's blocked kernel sums in another order (and with fused
+/// multiply-adds), which changes the last bits of the factor and with them every later
+/// iterate. On P0 with `srks-explicit` the same bonds then break after the same
+/// iteration counts, but displacements differ by up to 1.3e-7 of their maximum and
+/// load factors by 5e-8.
 pub(crate) fn dense_cholesky(a: &mut [f64], r: usize) -> bool {
     for j in 0..r {
         let mut d = a[j * r + j];
