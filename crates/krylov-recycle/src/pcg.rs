@@ -1,5 +1,7 @@
 //! The preconditioned conjugate gradient (Algorithm 1 of the paper) and the single CG
-//! engine every iterative strategy runs on.
+//! engine every iterative strategy runs on: [`pcg`] (with its [`PcgParams`]) for one
+//! system on any operator, and the state of [`Strategy::Pcg`](crate::Strategy::Pcg) in a
+//! sequence.
 //!
 //! The engine runs CG on `K u = f` from the `u` it is given, with three optional hooks:
 //! a correction of the preconditioned residual (`z ← P z`: the SRKS projector of
@@ -572,4 +574,16 @@ pub(crate) fn check_vec(what: &'static str, v: &[f64], n: usize) -> Result<(), S
         return Err(SolveError::NonFinite { what, index });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The defaults of `pcg` are those of the sequence solver, so that a system solved
+    /// alone stops where it would inside a sequence.
+    #[test]
+    fn pcg_defaults_are_the_sequence_defaults() {
+        assert_eq!(PcgParams::default(), PcgParams::from(&Params::default()));
+    }
 }
