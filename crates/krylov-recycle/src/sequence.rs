@@ -355,7 +355,11 @@ impl SequenceSolver {
             self.analysis = d.analysis;
         }
         if self.state.is_none() {
-            self.state = Some(new_state(self.active, self.analysis.take()));
+            let analysis = match self.active {
+                Strategy::DirectUpdate => self.analysis.take(),
+                _ => None,
+            };
+            self.state = Some(new_state(self.active, analysis));
         }
         let sys = System { k, f, change };
         let mut info = SolveInfo::default();
