@@ -19,9 +19,10 @@
 //! residual `‖f − Ku‖/‖f‖` and the time split between preconditioner, projector set-up
 //! and iterations. The matrix and change types, [`CsrMatrix`] (with in-place symmetric
 //! updates) and [`SymBlock`], come from [`cholesky_updown`], which also holds the
-//! updatable sparse Cholesky factor, and are re-exported here. The building blocks are
-//! public too: the [`LinOp`]/[`Precond`] traits, [`ic::IncompleteCholesky`], the
-//! generic [`pcg::pcg`] and [`direct::DirectSolver`]. Kernels run on `Params::threads`
+//! updatable sparse Cholesky factor [`cholesky_updown::UpdatableCholesky`], and are
+//! re-exported here. The building blocks are public too: the [`LinOp`]/[`Precond`]
+//! traits, [`ic::IncompleteCholesky`] and the generic [`pcg::pcg`] with its
+//! [`PcgParams`]. Kernels run on `Params::threads`
 //! threads with results identical bit for bit to one thread ([`kernels`]).
 //!
 //! # Example
@@ -89,7 +90,7 @@
 
 pub mod adaptive;
 pub mod auto;
-pub mod direct;
+mod direct;
 pub mod error;
 pub mod girks;
 pub mod ic;
@@ -102,13 +103,13 @@ pub mod reortho;
 pub mod ritz;
 pub mod sequence;
 pub mod srks;
+mod strategy;
 
 pub use cholesky_updown::{self, CsrMatrix, FillOrdering, MatrixError, SymBlock};
-pub use direct::DirectSolver;
 pub use error::SolveError;
 pub use ic::{IcParams, IncompleteCholesky};
 pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};
 pub use params::{AdaptiveParams, AutoParams, Params, SolveInfo, StopRule, Strategy};
-pub use pcg::CgWorkspace;
+pub use pcg::{CgWorkspace, PcgParams};
 pub use sequence::{Certificate, SequenceSolver};
