@@ -8,7 +8,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 [[ -x "$here/.venv/bin/python" ]] || bash "$here/setup.sh"
 if [[ ! -x "$repo/target/release/crack" || ! -x "$repo/target/release/krylov-seq" ]]; then
-    (cd "$repo" && cargo build --release -p crack-driver -p krylov-recycle --bins)
+    (cd "$repo" && cargo build --release -p crack-driver -p krylov-seq --bins)
 fi
 [[ -x /usr/bin/time ]] || apt-get install -y time
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1

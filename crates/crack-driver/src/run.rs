@@ -591,6 +591,8 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
     } else {
         (config.clone(), None, Vec::new())
     };
+    // Before any mesh work: a bad --tol, --xi or --delta is reported by its name.
+    params.validate()?;
     if options.certify && config.loading.algorithm != Algorithm::ElasticPrediction {
         anyhow::bail!("--certify needs the elastic-prediction algorithm");
     }
@@ -651,7 +653,7 @@ pub fn run(config: &RunConfig, options: &RunOptions) -> anyhow::Result<RunSummar
         .certify
         .then(|| Certifier::new(&problem, options.certify_load_tol));
     let mut certified_steps = 0;
-    let mut solver = SequenceSolver::new(params);
+    let mut solver = SequenceSolver::new(params)?;
     if let Some(a) = auto_analysis {
         solver.reuse_analysis(a);
     }
@@ -1080,7 +1082,8 @@ mod tests {
         let mut solver = SequenceSolver::new(Params {
             strategy: Strategy::Direct,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; f.len()];
         let info = solver.solve(&state.k, &f, None, &mut u).unwrap();
         assert!(info.rel_residual < 1e-10, "{info:?}");

@@ -1,5 +1,5 @@
-//! Error types: numerical failures of a solve ([`SolveError`]) and invalid matrix data
-//! ([`MatrixError`]).
+//! Error types: numerical failures of a solve ([`SolveError`]), invalid matrix data
+//! ([`MatrixError`]) and solver parameters outside their range ([`ParamError`]).
 //!
 //! Contract violations that are the caller's bug (a right-hand side of the wrong length)
 //! are still reported as [`SolveError::DimensionMismatch`] rather than a panic, because the
@@ -60,4 +60,36 @@ pub enum MatrixError {
     /// A [`SymBlock`](crate::SymBlock) is malformed.
     #[error("invalid block: {0}")]
     InvalidBlock(String),
+}
+
+/// A solver parameter outside its range ([`Params::validate`](crate::Params::validate),
+/// [`IcParams::validate`](crate::IcParams::validate)). `name` is the field's path in
+/// [`Params`](crate::Params) (`"tol"`, `"adaptive.grow"`, ...), `expected` the allowed
+/// range written with that name, e.g. `tol = 2 is out of range: expected 0 < tol < 1`.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ParamError {
+    /// A real parameter that is NaN, infinite where a finite value is needed, or outside
+    /// its interval.
+    #[error("{name} = {value} is out of range: expected {expected}")]
+    Real {
+        name: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    /// A count (iterations, threads, systems, ...) outside its range.
+    #[error("{name} = {value} is out of range: expected {expected}")]
+    Count {
+        name: &'static str,
+        value: u64,
+        expected: &'static str,
+    },
+}
+
+impl ParamError {
+    /// The parameter's name, as in the message.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Real { name, .. } | Self::Count { name, .. } => name,
+        }
+    }
 }

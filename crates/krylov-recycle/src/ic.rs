@@ -47,7 +47,7 @@
 //! - Y. Saad, *Iterative Methods for Sparse Linear Systems*, 2nd ed., SIAM 2003, §10.4.
 
 use crate::csr::CsrMatrix;
-use crate::error::SolveError;
+use crate::error::{ParamError, SolveError};
 use crate::kernels::positive;
 use crate::op::Precond;
 use crate::simd::prefetch_entries;
@@ -81,6 +81,47 @@ impl Default for IcParams {
             max_attempts: 40,
             scaling: true,
         }
+    }
+}
+
+impl IcParams {
+    /// Checks the numeric fields: finite `xi ≥ 0`, finite `initial_shift > 0`,
+    /// `max_attempts ≥ 1`; NaN is never accepted. `fill_cap` takes any value.
+    ///
+    /// # Errors
+    /// [`ParamError`] for the first field out of range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let real = |name, value: f64, expected, ok| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ParamError::Real {
+                    name,
+                    value,
+                    expected,
+                })
+            }
+        };
+        real(
+            "xi",
+            self.xi,
+            "finite xi >= 0",
+            self.xi.is_finite() && self.xi >= 0.0,
+        )?;
+        real(
+            "initial_shift",
+            self.initial_shift,
+            "finite initial_shift > 0",
+            self.initial_shift.is_finite() && self.initial_shift > 0.0,
+        )?;
+        if self.max_attempts == 0 {
+            return Err(ParamError::Count {
+                name: "max_attempts",
+                value: 0,
+                expected: "max_attempts >= 1",
+            });
+        }
+        Ok(())
     }
 }
 

@@ -46,7 +46,7 @@
 //! let mut solver = SequenceSolver::new(Params {
 //!     strategy: Strategy::SrksExplicit,
 //!     ..Params::default()
-//! });
+//! }).unwrap();
 //! let mut u = vec![0.0; n];
 //! let first = solver.solve(&k, &f, None, &mut u).unwrap();
 //! assert!(first.rel_residual < 1e-7);
@@ -108,7 +108,7 @@ pub mod updown;
 
 pub use csr::{CsrMatrix, SymBlock};
 pub use direct::DirectSolver;
-pub use error::{MatrixError, SolveError};
+pub use error::{MatrixError, ParamError, SolveError};
 pub use ic::{IcParams, IncompleteCholesky};
 pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};

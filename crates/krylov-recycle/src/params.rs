@@ -1,7 +1,49 @@
 //! Solver parameters ([`Params`], [`Strategy`], [`StopRule`], [`AdaptiveParams`],
 //! [`AutoParams`]) and the per-solve report ([`SolveInfo`]).
+//!
+//! Every numeric parameter has a documented range, checked in one place,
+//! [`Params::validate`], which [`SequenceSolver::new`](crate::SequenceSolver::new) calls:
+//! a command line, a configuration file or a binding that fills a [`Params`] gets the
+//! same [`ParamError`] naming the parameter, its value and the range.
 
+use crate::error::ParamError;
 use crate::ordering::FillOrdering;
+
+/// `Ok` when `ok`, otherwise the error naming the real parameter `name`.
+fn real(
+    name: &'static str,
+    value: f64,
+    expected: &'static str,
+    ok: bool,
+) -> Result<(), ParamError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ParamError::Real {
+            name,
+            value,
+            expected,
+        })
+    }
+}
+
+/// `Ok` when `ok`, otherwise the error naming the count `name`.
+fn count(
+    name: &'static str,
+    value: usize,
+    expected: &'static str,
+    ok: bool,
+) -> Result<(), ParamError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ParamError::Count {
+            name,
+            value: value as u64,
+            expected,
+        })
+    }
+}
 
 /// Which algorithm the sequence solver runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -121,6 +163,43 @@ impl Default for AdaptiveParams {
     }
 }
 
+impl AdaptiveParams {
+    /// Checks every field against its range: `grow ≥ 1` (∞ allowed), `every ≥ 1`,
+    /// `refresh_delta > 0` (∞ allowed), `ic_grow ≥ 1` (∞ allowed); NaN is never
+    /// accepted. The counts `per_refresh`, `max_total` and `fischer` take any value (0
+    /// disables what they count).
+    ///
+    /// # Errors
+    /// [`ParamError`] for the first field out of range, named `adaptive.<field>`.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        // Comparisons with NaN are false, so `x >= a` also rejects NaN.
+        real(
+            "adaptive.grow",
+            self.grow,
+            "adaptive.grow >= 1 (inf disables the rule)",
+            self.grow >= 1.0,
+        )?;
+        if let Some(e) = self.every {
+            count("adaptive.every", e, "adaptive.every >= 1", e >= 1)?;
+        }
+        real(
+            "adaptive.refresh_delta",
+            self.refresh_delta,
+            "adaptive.refresh_delta > 0",
+            self.refresh_delta > 0.0,
+        )?;
+        if let Some(g) = self.ic_grow {
+            real(
+                "adaptive.ic_grow",
+                g,
+                "adaptive.ic_grow >= 1 (None keeps the first factor)",
+                g >= 1.0,
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Tuning of [`Strategy::Auto`]; see [`crate::auto`] for the cost model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AutoParams {
@@ -157,6 +236,49 @@ impl Default for AutoParams {
             factor_rate: 3e10,
             bandwidth: 1e10,
         }
+    }
+}
+
+impl AutoParams {
+    /// Checks every field against its range: `expected_systems ≥ 1`, finite
+    /// `krylov_iterations ≥ 1`, finite `direct_bias ≥ 0`, finite `factor_rate > 0` and
+    /// `bandwidth > 0`. `memory_budget` takes any value.
+    ///
+    /// # Errors
+    /// [`ParamError`] for the first field out of range, named `auto.<field>`.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        count(
+            "auto.expected_systems",
+            self.expected_systems,
+            "auto.expected_systems >= 1",
+            self.expected_systems >= 1,
+        )?;
+        if let Some(it) = self.krylov_iterations {
+            real(
+                "auto.krylov_iterations",
+                it,
+                "finite auto.krylov_iterations >= 1",
+                it.is_finite() && it >= 1.0,
+            )?;
+        }
+        real(
+            "auto.direct_bias",
+            self.direct_bias,
+            "finite auto.direct_bias >= 0",
+            self.direct_bias.is_finite() && self.direct_bias >= 0.0,
+        )?;
+        real(
+            "auto.factor_rate",
+            self.factor_rate,
+            "finite auto.factor_rate > 0",
+            self.factor_rate.is_finite() && self.factor_rate > 0.0,
+        )?;
+        real(
+            "auto.bandwidth",
+            self.bandwidth,
+            "finite auto.bandwidth > 0",
+            self.bandwidth.is_finite() && self.bandwidth > 0.0,
+        )
     }
 }
 
@@ -258,6 +380,81 @@ impl Default for Params {
     }
 }
 
+impl Params {
+    /// Checks every numeric field, and those of [`Params::adaptive`] and
+    /// [`Params::auto`], against its range:
+    ///
+    /// | field | range |
+    /// |---|---|
+    /// | `tol` | `0 < tol < 1` |
+    /// | `max_iter` | `≥ 1` |
+    /// | `xi` | finite, `≥ 0` |
+    /// | `delta` | `> 0` (∞ keeps every Ritz vector) |
+    /// | `threads` | `≥ 1` |
+    /// | `srks_refresh_every` | `≥ 1` when given |
+    /// | `lanczos_memory_mib` | `lanczos_memory_mib · 2²⁰` bytes fit in `usize` |
+    /// | `certify_safety` | `0 < certify_safety ≤ 1` |
+    /// | `adaptive`, `auto` | [`AdaptiveParams::validate`], [`AutoParams::validate`] |
+    ///
+    /// NaN is never accepted. `fill_cap` and `max_recycled` take any value (0 keeps no
+    /// off-diagonal entry, no recycled vector).
+    ///
+    /// ```
+    /// use krylov_recycle::Params;
+    /// assert!(Params::default().validate().is_ok());
+    /// let e = Params { tol: 2.0, ..Params::default() }.validate().unwrap_err();
+    /// assert_eq!(e.to_string(), "tol = 2 is out of range: expected 0 < tol < 1");
+    /// ```
+    ///
+    /// # Errors
+    /// [`ParamError`] for the first field out of range, in the order of the table.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        // Comparisons with NaN are false, so each `ok` below also rejects NaN.
+        real(
+            "tol",
+            self.tol,
+            "0 < tol < 1",
+            self.tol > 0.0 && self.tol < 1.0,
+        )?;
+        count(
+            "max_iter",
+            self.max_iter,
+            "max_iter >= 1",
+            self.max_iter >= 1,
+        )?;
+        real(
+            "xi",
+            self.xi,
+            "finite xi >= 0",
+            self.xi.is_finite() && self.xi >= 0.0,
+        )?;
+        real(
+            "delta",
+            self.delta,
+            "delta > 0 (inf keeps every Ritz vector)",
+            self.delta > 0.0,
+        )?;
+        count("threads", self.threads, "threads >= 1", self.threads >= 1)?;
+        if let Some(e) = self.srks_refresh_every {
+            count("srks_refresh_every", e, "srks_refresh_every >= 1", e >= 1)?;
+        }
+        count(
+            "lanczos_memory_mib",
+            self.lanczos_memory_mib,
+            "lanczos_memory_mib * 2^20 <= usize::MAX",
+            self.lanczos_memory_mib <= usize::MAX >> 20,
+        )?;
+        real(
+            "certify_safety",
+            self.certify_safety,
+            "0 < certify_safety <= 1",
+            self.certify_safety > 0.0 && self.certify_safety <= 1.0,
+        )?;
+        self.adaptive.validate()?;
+        self.auto.validate()
+    }
+}
+
 /// What one solve did.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SolveInfo {
@@ -297,4 +494,214 @@ pub struct SolveInfo {
     /// [`crate::SequenceSolver::solve_certified`]: the caller's test accepted the iterate
     /// before the tolerance was reached (`rel_residual` is then above `tol`).
     pub stopped_early: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Applies `set` to the defaults and returns the validation message.
+    fn rejected(set: impl FnOnce(&mut Params)) -> String {
+        let mut p = Params::default();
+        set(&mut p);
+        p.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        Params::default().validate().unwrap();
+        AdaptiveParams::default().validate().unwrap();
+        AutoParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn documented_special_values_are_valid() {
+        let p = Params {
+            xi: 0.0,
+            delta: f64::INFINITY,
+            fill_cap: Some(0),
+            max_recycled: Some(0),
+            lanczos_memory_mib: 0,
+            certify_safety: 1.0,
+            srks_refresh_every: Some(1),
+            adaptive: AdaptiveParams {
+                grow: f64::INFINITY,
+                refresh_delta: f64::INFINITY,
+                ic_grow: None,
+                every: Some(1),
+                ..AdaptiveParams::default()
+            },
+            auto: AutoParams {
+                direct_bias: 0.0,
+                krylov_iterations: Some(1.0),
+                ..AutoParams::default()
+            },
+            ..Params::default()
+        };
+        p.validate().unwrap();
+    }
+
+    #[test]
+    fn every_invalid_value_is_named() {
+        type Set = Box<dyn Fn(&mut Params)>;
+        let nan = f64::NAN;
+        let cases: Vec<(&str, Set)> = vec![
+            ("tol = 2 ", Box::new(|p| p.tol = 2.0)),
+            ("tol = 1 ", Box::new(|p| p.tol = 1.0)),
+            ("tol = 0 ", Box::new(|p| p.tol = 0.0)),
+            ("tol = -0.1 ", Box::new(|p| p.tol = -0.1)),
+            ("tol = NaN ", Box::new(move |p| p.tol = nan)),
+            ("max_iter = 0 ", Box::new(|p| p.max_iter = 0)),
+            ("xi = -1 ", Box::new(|p| p.xi = -1.0)),
+            ("xi = NaN ", Box::new(move |p| p.xi = nan)),
+            ("xi = inf ", Box::new(|p| p.xi = f64::INFINITY)),
+            ("delta = NaN ", Box::new(move |p| p.delta = nan)),
+            ("delta = 0 ", Box::new(|p| p.delta = 0.0)),
+            ("delta = -1 ", Box::new(|p| p.delta = -1.0)),
+            ("threads = 0 ", Box::new(|p| p.threads = 0)),
+            (
+                "srks_refresh_every = 0 ",
+                Box::new(|p| p.srks_refresh_every = Some(0)),
+            ),
+            (
+                "lanczos_memory_mib = ",
+                Box::new(|p| p.lanczos_memory_mib = usize::MAX),
+            ),
+            ("certify_safety = 0 ", Box::new(|p| p.certify_safety = 0.0)),
+            (
+                "certify_safety = 1.5 ",
+                Box::new(|p| p.certify_safety = 1.5),
+            ),
+            (
+                "certify_safety = NaN ",
+                Box::new(move |p| p.certify_safety = nan),
+            ),
+            ("adaptive.grow = 0.5 ", Box::new(|p| p.adaptive.grow = 0.5)),
+            (
+                "adaptive.grow = NaN ",
+                Box::new(move |p| p.adaptive.grow = nan),
+            ),
+            (
+                "adaptive.every = 0 ",
+                Box::new(|p| p.adaptive.every = Some(0)),
+            ),
+            (
+                "adaptive.refresh_delta = 0 ",
+                Box::new(|p| p.adaptive.refresh_delta = 0.0),
+            ),
+            (
+                "adaptive.refresh_delta = NaN ",
+                Box::new(move |p| p.adaptive.refresh_delta = nan),
+            ),
+            (
+                "adaptive.ic_grow = NaN ",
+                Box::new(move |p| p.adaptive.ic_grow = Some(nan)),
+            ),
+            (
+                "adaptive.ic_grow = 0.9 ",
+                Box::new(|p| p.adaptive.ic_grow = Some(0.9)),
+            ),
+            (
+                "auto.expected_systems = 0 ",
+                Box::new(|p| p.auto.expected_systems = 0),
+            ),
+            (
+                "auto.krylov_iterations = inf ",
+                Box::new(|p| p.auto.krylov_iterations = Some(f64::INFINITY)),
+            ),
+            (
+                "auto.krylov_iterations = 0 ",
+                Box::new(|p| p.auto.krylov_iterations = Some(0.0)),
+            ),
+            (
+                "auto.direct_bias = -1 ",
+                Box::new(|p| p.auto.direct_bias = -1.0),
+            ),
+            (
+                "auto.direct_bias = NaN ",
+                Box::new(move |p| p.auto.direct_bias = nan),
+            ),
+            (
+                "auto.factor_rate = 0 ",
+                Box::new(|p| p.auto.factor_rate = 0.0),
+            ),
+            (
+                "auto.factor_rate = inf ",
+                Box::new(|p| p.auto.factor_rate = f64::INFINITY),
+            ),
+            (
+                "auto.bandwidth = -1 ",
+                Box::new(|p| p.auto.bandwidth = -1.0),
+            ),
+            (
+                "auto.bandwidth = NaN ",
+                Box::new(move |p| p.auto.bandwidth = nan),
+            ),
+        ];
+        for (prefix, set) in cases {
+            let msg = rejected(set);
+            assert!(msg.starts_with(prefix), "{prefix:?}: got {msg:?}");
+            assert!(msg.contains("is out of range: expected"), "{msg}");
+            // The range is stated with the parameter's own name.
+            let name = prefix.split(' ').next().unwrap();
+            assert!(msg.matches(name).count() >= 2, "{msg}");
+        }
+    }
+
+    #[test]
+    fn ic_params_are_checked() {
+        use crate::ic::IcParams;
+        IcParams::default().validate().unwrap();
+        let cases = [
+            (
+                IcParams {
+                    xi: -1.0,
+                    ..IcParams::default()
+                },
+                "xi = -1 ",
+            ),
+            (
+                IcParams {
+                    xi: f64::NAN,
+                    ..IcParams::default()
+                },
+                "xi = NaN ",
+            ),
+            (
+                IcParams {
+                    initial_shift: 0.0,
+                    ..IcParams::default()
+                },
+                "initial_shift = 0 ",
+            ),
+            (
+                IcParams {
+                    initial_shift: f64::INFINITY,
+                    ..IcParams::default()
+                },
+                "initial_shift = inf ",
+            ),
+            (
+                IcParams {
+                    max_attempts: 0,
+                    ..IcParams::default()
+                },
+                "max_attempts = 0 ",
+            ),
+        ];
+        for (p, prefix) in cases {
+            let msg = p.validate().unwrap_err().to_string();
+            assert!(msg.starts_with(prefix), "{prefix:?}: got {msg:?}");
+        }
+    }
+
+    #[test]
+    fn first_invalid_field_is_reported() {
+        let p = Params {
+            tol: f64::NAN,
+            threads: 0,
+            ..Params::default()
+        };
+        assert_eq!(p.validate().unwrap_err().name(), "tol");
+    }
 }

@@ -91,8 +91,13 @@ impl std::fmt::Debug for SequenceSolver {
 
 impl SequenceSolver {
     /// A solver for a new sequence. Builds the thread pool when `params.threads > 1`.
-    pub fn new(params: Params) -> Self {
-        Self {
+    ///
+    /// # Errors
+    /// [`ParamError`](crate::ParamError) when a parameter is out of range
+    /// ([`Params::validate`]).
+    pub fn new(params: Params) -> Result<Self, crate::ParamError> {
+        params.validate()?;
+        Ok(Self {
             exec: Exec::new(params.threads),
             ws: CgWorkspace::default(),
             n: 0,
@@ -117,7 +122,7 @@ impl SequenceSolver {
             last_f: Vec::new(),
             analysis: None,
             params,
-        }
+        })
     }
 
     /// The parameters.

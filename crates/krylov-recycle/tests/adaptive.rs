@@ -90,7 +90,7 @@ fn run(params: Params) -> Run {
     let (lat, f, steps) = crack_sequence();
     let mut k = lat.matrix.clone();
     let n = k.nrows;
-    let mut solver = SequenceSolver::new(params);
+    let mut solver = SequenceSolver::new(params).unwrap();
     let mut u = vec![0.0; n];
     let mut infos = Vec::new();
     let mut solutions = Vec::new();
@@ -224,7 +224,8 @@ fn auto_picks_krylov_under_a_tiny_memory_budget() {
             ..AutoParams::default()
         },
         ..Params::default()
-    });
+    })
+    .unwrap();
     assert!(solver.chosen().is_none());
     let mut u = vec![0.0; k.nrows];
     let info = solver.solve(k, &f, None, &mut u).unwrap();

@@ -103,7 +103,8 @@ fn whole_solves_bit_identical_across_threads() {
             strategy: Strategy::SrksExplicit,
             threads,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; k.nrows];
         let mut hist = Vec::new();
         for step in 0..3 {

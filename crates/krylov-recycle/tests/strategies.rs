@@ -26,7 +26,8 @@ fn run_sequence(strategy: Strategy, nx: usize, steps: usize, check_dense: bool) 
         strategy,
         tol: 1e-10,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; n];
     let mut iters = Vec::new();
     for step in 0..steps {
@@ -100,7 +101,8 @@ fn explicit_equals_plain_srks_on_many_local_changes() {
         let mut s = SequenceSolver::new(Params {
             strategy: st,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; n];
         let mut it = Vec::new();
         let mut recomputed = 0;
@@ -143,7 +145,8 @@ fn srks_same_system_twice_converges_at_once() {
         strategy: Strategy::Srks,
         delta: f64::INFINITY,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; k.nrows];
     let first = s.solve(&k, &f, None, &mut u).unwrap();
     let second = s.solve(&k, &f, None, &mut u).unwrap();
@@ -170,7 +173,8 @@ fn ritz_values_match_dense_eigenvalues() {
         xi: 1e30,
         tol: 1e-12,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; k.nrows];
     s.solve(&k, &f, None, &mut u).unwrap();
     let theta = &s.ritz().unwrap().all_values;
@@ -224,7 +228,8 @@ fn direct_not_spd() {
     let mut s = SequenceSolver::new(Params {
         strategy: Strategy::Direct,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; 2];
     let r = s.solve(&k, &[1.0, 1.0], None, &mut u);
     assert!(
@@ -242,7 +247,8 @@ fn nan_in_f_is_non_finite() {
         let mut s = SequenceSolver::new(Params {
             strategy: st,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; 16];
         let r = s.solve(&k, &f, None, &mut u);
         assert_eq!(
@@ -255,7 +261,7 @@ fn nan_in_f_is_non_finite() {
     }
     let mut k2 = k.clone();
     k2.values[3] = f64::INFINITY;
-    let mut s = SequenceSolver::new(Params::default());
+    let mut s = SequenceSolver::new(Params::default()).unwrap();
     let mut u = vec![0.0; 16];
     assert!(matches!(
         s.solve(&k2, &[1.0; 16], None, &mut u),
@@ -275,7 +281,8 @@ fn a_column_out_of_range_is_an_invalid_matrix_for_every_strategy() {
         let mut s = SequenceSolver::new(Params {
             strategy: st,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; 16];
         let r = s.solve(&k, &[1.0; 16], None, &mut u);
         assert_eq!(
@@ -295,7 +302,8 @@ fn max_iter_gives_partial_solution() {
     let mut s = SequenceSolver::new(Params {
         max_iter: 3,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; k.nrows];
     match s.solve(&k, &f, None, &mut u) {
         Err(SolveError::NoConvergence {
@@ -321,7 +329,8 @@ fn observer_and_stop_rules() {
     let mut s = SequenceSolver::new(Params {
         stop: StopRule::RelativeToRhs,
         ..Params::default()
-    });
+    })
+    .unwrap();
     s.set_observer(move |i, r| seen2.lock().unwrap().push((i, r)));
     let mut u = vec![0.0; k.nrows];
     let info = s.solve(&k, &f, None, &mut u).unwrap();
@@ -332,7 +341,8 @@ fn observer_and_stop_rules() {
     let mut s2 = SequenceSolver::new(Params {
         use_initial_guess: true,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let info2 = s2.solve(&k, &f, None, &mut u).unwrap();
     assert!(info2.rel_residual < info.rel_residual);
 }
@@ -345,7 +355,8 @@ fn explicit_refresh_and_missing_change_recompute() {
         strategy: Strategy::SrksExplicit,
         srks_refresh_every: Some(3),
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; k.nrows];
     let mut flags = Vec::new();
     for step in 0..8 {
@@ -377,7 +388,8 @@ fn direct_update_refactors_when_a_change_has_many_blocks() {
     let mut s = SequenceSolver::new(Params {
         strategy: Strategy::DirectUpdate,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; n];
     s.solve(&k, &f, None, &mut u).unwrap();
 
@@ -414,7 +426,8 @@ fn certified_solve_bounds_the_error_and_stops_when_accepted() {
             strategy,
             xi: 1e-2,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; n];
         s.solve(&k, &f, None, &mut u).unwrap();
         let b = break_edge(edges[333]);
@@ -458,7 +471,8 @@ fn srks_within_a_lanczos_memory_cap_still_solves() {
         strategy: Strategy::SrksExplicit,
         lanczos_memory_mib: 0,
         ..Params::default()
-    });
+    })
+    .unwrap();
     let mut u = vec![0.0; n];
     let info = s.solve(&k, &f, None, &mut u).unwrap();
     assert!(info.iterations > 1);
@@ -519,7 +533,7 @@ fn rebuilding_the_preconditioner_after_a_pinned_region() {
         };
         let mut iterations = Vec::new();
         for rebuild in [false, true] {
-            let mut s = SequenceSolver::new(params.clone());
+            let mut s = SequenceSolver::new(params.clone()).unwrap();
             let mut u = vec![0.0; n];
             s.solve(&k0, &f, None, &mut u).unwrap();
             let recycled = s.recycled();
@@ -542,7 +556,7 @@ fn rebuilding_the_preconditioner_after_a_pinned_region() {
             if rebuild {
                 // The same factor (and for SRKS the same harvest) as a sequence that
                 // starts at the pinned matrix.
-                let mut fresh = SequenceSolver::new(params.clone());
+                let mut fresh = SequenceSolver::new(params.clone()).unwrap();
                 let mut v = vec![0.0; n];
                 let first = fresh.solve(&k, &f, None, &mut v).unwrap();
                 assert_eq!(first.iterations, info.iterations);
@@ -574,6 +588,7 @@ fn after_a_rebuild_srks_recycles_ritz_vectors_of_the_new_matrix() {
             tol: 1e-10,
             ..Params::default()
         })
+        .unwrap()
     };
     let mut s = solver(Strategy::SrksExplicit);
     let mut u = vec![0.0; n];
@@ -610,7 +625,7 @@ fn rebuilding_the_preconditioner_checks_its_matrix() {
     let (k0, _, _) = cut_and_pin(12, 6);
     let n = k0.nrows;
     let f = random_vec(n, 33);
-    let mut s = SequenceSolver::new(Params::default());
+    let mut s = SequenceSolver::new(Params::default()).unwrap();
     // Before the first solve there is nothing to rebuild.
     s.rebuild_preconditioner(&laplace2d(3, 3)).unwrap();
     let mut u = vec![0.0; n];
@@ -641,7 +656,8 @@ fn a_rebuilt_preconditioner_is_certified_only_with_its_own_estimate() {
         let mut s = SequenceSolver::new(Params {
             strategy,
             ..Params::default()
-        });
+        })
+        .unwrap();
         let mut u = vec![0.0; n];
         s.solve(&k0, &f, None, &mut u).unwrap();
         s.rebuild_preconditioner(&k).unwrap();

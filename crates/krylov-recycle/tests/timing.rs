@@ -62,7 +62,8 @@ fn sample_sequence_per_strategy() {
                 strategy: st,
                 threads,
                 ..Params::default()
-            });
+            })
+            .unwrap();
             let mut u = vec![0.0; k.nrows];
             let mut its = Vec::new();
             let (mut pre, mut setup, mut iter) = (0.0, 0.0, 0.0);

@@ -32,7 +32,7 @@
 //!
 //! # References
 //!
-//! A. Gavoille, F. Delaplace, C. Rey, European Journal of Computational Mechanics 18
+//! S. Gavoille, A. Delaplace, C. Rey, European Journal of Computational Mechanics 18
 //! (2009), section 3: the PCG, GIRKS and SRKS algorithms this tool compares.
 
 use std::path::{Path, PathBuf};
@@ -42,8 +42,8 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use krylov_recycle::mtx::{self, Format, MtxError, MtxErrorKind, Symmetry};
 use krylov_recycle::{
-    CsrMatrix, FillOrdering, Params, SequenceSolver, SolveError, SolveInfo, StopRule, Strategy,
-    SymBlock,
+    CsrMatrix, FillOrdering, ParamError, Params, SequenceSolver, SolveError, SolveInfo, StopRule,
+    Strategy, SymBlock,
 };
 
 const AFTER_HELP: &str = "\
@@ -190,6 +190,8 @@ enum CliError {
     Mtx(#[from] MtxError),
     #[error("{0}")]
     Msg(String),
+    #[error("invalid parameter: {0}")]
+    Param(#[from] ParamError),
     #[error("system {k} ({f}): {source}")]
     Solve {
         k: usize,
@@ -419,57 +421,19 @@ struct SystemReport {
     info: SolveInfo,
 }
 
-fn solve(a: &SolveArgs) -> Result<(), CliError> {
-    let dir = a.dir.as_deref().expect("clap enforces --dir");
-    let solver_arg = a.solver.expect("clap enforces --solver");
+/// The solver parameters of the command line, checked by [`Params::validate`] before
+/// any file is read.
+fn params(a: &SolveArgs, strategy: Strategy) -> Result<Params, CliError> {
     let defaults = Params::default();
-    let (tol, xi, delta) = (
-        a.tol.unwrap_or(defaults.tol),
-        a.xi.unwrap_or(defaults.xi),
-        a.delta.unwrap_or(defaults.delta),
-    );
-    let valid = |x: f64, min: f64| x >= min && !x.is_nan();
-    if !valid(tol, f64::MIN_POSITIVE) || !valid(xi, 0.0) || !valid(delta, 0.0) || a.threads == 0 {
-        return Err(CliError::Msg(
-            "--tol must be > 0, --xi and --delta >= 0, --threads >= 1".into(),
-        ));
-    }
-    let (steps, n) = discover(dir)?;
-    let has_whole = steps
-        .iter()
-        .any(|s| matches!(s.matrix, MatrixSource::Whole(_)));
-    let has_change = steps
-        .iter()
-        .any(|s| matches!(s.matrix, MatrixSource::Change(_)));
-    let mut strategy = solver_arg;
-    if solver_arg == Strategy::SrksExplicit && has_whole {
-        if has_change {
-            eprintln!(
-                "krylov-seq: note: srks-explicit: systems given as whole K_KKKK.mtx matrices have no \
-                 explicit change and are solved as plain SRKS"
-            );
-        } else {
-            eprintln!(
-                "krylov-seq: note: srks-explicit needs dK_KKKK.mtx changes; {} holds whole matrices, \
-                 falling back to plain srks",
-                dir.display()
-            );
-            strategy = Strategy::Srks;
-        }
-    }
-    if let Some(out) = &a.solutions {
-        std::fs::create_dir_all(out)
-            .map_err(|e| CliError::Msg(format!("{}: cannot create: {e}", out.display())))?;
-    }
     // `..defaults` keeps this compiling when Params gains fields.
     #[allow(clippy::needless_update)]
     let params = Params {
         strategy,
-        tol,
+        tol: a.tol.unwrap_or(defaults.tol),
         max_iter: a.max_iter.unwrap_or(defaults.max_iter),
-        xi,
+        xi: a.xi.unwrap_or(defaults.xi),
         fill_cap: a.fill_cap,
-        delta,
+        delta: a.delta.unwrap_or(defaults.delta),
         stop: match a.stop {
             StopArg::Initial => StopRule::RelativeToInitialResidual,
             StopArg::Rhs => StopRule::RelativeToRhs,
@@ -481,46 +445,137 @@ fn solve(a: &SolveArgs) -> Result<(), CliError> {
         ordering: a.ordering,
         ..defaults
     };
+    params.validate()?;
+    Ok(params)
+}
+
+/// The strategy that runs: `srks-explicit` falls back to plain SRKS on a sequence of
+/// whole matrices, which carries no explicit change (said on stderr).
+fn effective_strategy(requested: Strategy, steps: &[Step], dir: &Path) -> Strategy {
+    let has = |whole: bool| {
+        steps.iter().any(|s| match s.matrix {
+            MatrixSource::Whole(_) => whole,
+            MatrixSource::Change(_) => !whole,
+            MatrixSource::First(_) => false,
+        })
+    };
+    if requested != Strategy::SrksExplicit || !has(true) {
+        return requested;
+    }
+    if has(false) {
+        eprintln!(
+            "krylov-seq: note: srks-explicit: systems given as whole K_KKKK.mtx matrices have no \
+             explicit change and are solved as plain SRKS"
+        );
+        requested
+    } else {
+        eprintln!(
+            "krylov-seq: note: srks-explicit needs dK_KKKK.mtx changes; {} holds whole matrices, \
+             falling back to plain srks",
+            dir.display()
+        );
+        Strategy::Srks
+    }
+}
+
+/// Reads system `s`: its matrix into `k_mat` (whole, or the change added in place) and
+/// its right-hand side. Returns the change as explicit blocks when `explicit` and the
+/// system is given by a change.
+fn read_system(
+    s: &Step,
+    n: usize,
+    k_mat: &mut Option<CsrMatrix>,
+    explicit: bool,
+) -> Result<(Option<Vec<SymBlock>>, Vec<f64>), CliError> {
+    let mut change = None;
+    match &s.matrix {
+        MatrixSource::First(p) | MatrixSource::Whole(p) => {
+            *k_mat = Some(mtx::read_symmetric(p)?);
+        }
+        MatrixSource::Change(p) => {
+            let k = k_mat.as_mut().expect("K_0000 is read first");
+            let dk = add_change_file(k, p, s.k)?;
+            if explicit {
+                change = Some(mtx::change_to_blocks(&dk));
+            }
+        }
+    }
+    Ok((change, mtx::read_vector_of_len(&s.f, n)?))
+}
+
+/// Column titles of the human-readable table.
+fn print_table_header(steps: usize, n: usize, solver: Strategy, p: &Params) {
+    println!(
+        "krylov-seq: {steps} systems, n = {n}, solver {}, tol {:e}, xi {:e}, delta {:e}, threads {}",
+        solver.name(),
+        p.tol,
+        p.xi,
+        p.delta,
+        p.threads
+    );
+    println!(
+        "{:>5} {:>7} {:>13} {:>10} {:>10} {:>10} {:>9}",
+        "k", "iters", "rel_residual", "time_s", "precond_s", "setup_s", "recycled"
+    );
+}
+
+/// The summary: one JSON object with `json`, otherwise the table's last line.
+fn print_summary(json: bool, solver: Strategy, n: usize, reports: &[SystemReport], io_s: f64) {
+    let total_iterations: usize = reports.iter().map(|r| r.iterations).sum();
+    let wall_s: f64 = reports.iter().map(|r| r.time_s).sum();
+    if json {
+        let per_system: Vec<_> = reports
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "iterations": r.iterations,
+                    "rel_residual": r.rel_residual,
+                    "time_s": r.time_s,
+                })
+            })
+            .collect();
+        let out = serde_json::json!({
+            "solver": solver.name(),
+            "systems": reports.len(),
+            "n": n,
+            "total_iterations": total_iterations,
+            "wall_s": wall_s,
+            "per_system": per_system,
+        });
+        println!("{out}");
+    } else {
+        println!(
+            "total: {} systems, {total_iterations} iterations, solve time {wall_s:.3} s (file IO {io_s:.3} s)",
+            reports.len()
+        );
+    }
+}
+
+fn solve(a: &SolveArgs) -> Result<(), CliError> {
+    let dir = a.dir.as_deref().expect("clap enforces --dir");
+    let solver_arg = a.solver.expect("clap enforces --solver");
+    let mut params = params(a, solver_arg)?;
+    let (steps, n) = discover(dir)?;
+    params.strategy = effective_strategy(solver_arg, &steps, dir);
+    if let Some(out) = &a.solutions {
+        std::fs::create_dir_all(out)
+            .map_err(|e| CliError::Msg(format!("{}: cannot create: {e}", out.display())))?;
+    }
     let explicit = matches!(
-        strategy,
+        params.strategy,
         Strategy::SrksExplicit | Strategy::DirectUpdate | Strategy::SrksAdaptive | Strategy::Auto
     );
-    let mut solver = SequenceSolver::new(params.clone());
+    if !a.json {
+        print_table_header(steps.len(), n, solver_arg, &params);
+    }
+    let mut solver = SequenceSolver::new(params)?;
     let mut u = vec![0.0; n];
     let mut k_mat: Option<CsrMatrix> = None;
     let mut reports = Vec::with_capacity(steps.len());
     let mut io_s = 0.0;
-    if !a.json {
-        println!(
-            "krylov-seq: {} systems, n = {n}, solver {}, tol {:e}, xi {:e}, delta {:e}, threads {}",
-            steps.len(),
-            solver_arg.name(),
-            params.tol,
-            params.xi,
-            params.delta,
-            params.threads
-        );
-        println!(
-            "{:>5} {:>7} {:>13} {:>10} {:>10} {:>10} {:>9}",
-            "k", "iters", "rel_residual", "time_s", "precond_s", "setup_s", "recycled"
-        );
-    }
     for s in &steps {
         let t_io = Instant::now();
-        let mut change: Option<Vec<SymBlock>> = None;
-        match &s.matrix {
-            MatrixSource::First(p) | MatrixSource::Whole(p) => {
-                k_mat = Some(mtx::read_symmetric(p)?);
-            }
-            MatrixSource::Change(p) => {
-                let k = k_mat.as_mut().expect("K_0000 is read first");
-                let dk = add_change_file(k, p, s.k)?;
-                if explicit {
-                    change = Some(mtx::change_to_blocks(&dk));
-                }
-            }
-        }
-        let f = mtx::read_vector_of_len(&s.f, n)?;
+        let (change, f) = read_system(s, n, &mut k_mat, explicit)?;
         io_s += t_io.elapsed().as_secs_f64();
         let k = k_mat.as_ref().expect("matrix read above");
         let t = Instant::now();
@@ -557,34 +612,7 @@ fn solve(a: &SolveArgs) -> Result<(), CliError> {
         }
         reports.push(r);
     }
-    let total_iterations: usize = reports.iter().map(|r| r.iterations).sum();
-    let wall_s: f64 = reports.iter().map(|r| r.time_s).sum();
-    if a.json {
-        let per_system: Vec<_> = reports
-            .iter()
-            .map(|r| {
-                serde_json::json!({
-                    "iterations": r.iterations,
-                    "rel_residual": r.rel_residual,
-                    "time_s": r.time_s,
-                })
-            })
-            .collect();
-        let out = serde_json::json!({
-            "solver": solver_arg.name(),
-            "systems": reports.len(),
-            "n": n,
-            "total_iterations": total_iterations,
-            "wall_s": wall_s,
-            "per_system": per_system,
-        });
-        println!("{out}");
-    } else {
-        println!(
-            "total: {} systems, {total_iterations} iterations, solve time {wall_s:.3} s (file IO {io_s:.3} s)",
-            reports.len()
-        );
-    }
+    print_summary(a.json, solver_arg, n, &reports, io_s);
     Ok(())
 }
 
