@@ -70,7 +70,7 @@ pub enum MatrixError {
 pub enum ParamError {
     /// A real parameter that is NaN, infinite where a finite value is needed, or outside
     /// its interval.
-    #[error("{name} = {value} is out of range: expected {expected}")]
+    #[error("{name} = {} is out of range: expected {expected}", show(*value))]
     Real {
         name: &'static str,
         value: f64,
@@ -83,6 +83,17 @@ pub enum ParamError {
         value: u64,
         expected: &'static str,
     },
+}
+
+/// `x` in positional notation where it is short (`2`, `-1`, `NaN`, `0.001`), otherwise
+/// in scientific notation (`1e-7`, `1e300`).
+fn show(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() || (1e-4..1e16).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 impl ParamError {

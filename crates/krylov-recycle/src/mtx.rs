@@ -25,6 +25,11 @@
 //! Every error carries the file and, where one applies, the 1-based line number
 //! ([`MtxError`]); non-finite values (NaN, ±inf) are rejected on reading.
 //!
+//! sprs 0.11's Matrix Market IO is not used: its reader panics on an index out of range,
+//! aborts on a huge announced entry count, hangs on a file that ends after its banner,
+//! accepts NaN, ignores data after the announced entries and names no line in its one
+//! error message; its symmetric writer stores the upper triangle, and it has no vectors.
+//!
 //! ```
 //! use krylov_recycle::{mtx, CsrMatrix};
 //! let dir = std::env::temp_dir().join(format!("mtx-doc-{}", std::process::id()));

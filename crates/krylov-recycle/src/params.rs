@@ -558,6 +558,8 @@ mod tests {
             ("delta = NaN ", Box::new(move |p| p.delta = nan)),
             ("delta = 0 ", Box::new(|p| p.delta = 0.0)),
             ("delta = -1 ", Box::new(|p| p.delta = -1.0)),
+            ("delta = -1e-7 ", Box::new(|p| p.delta = -1e-7)),
+            ("xi = -1e300 ", Box::new(|p| p.xi = -1e300)),
             ("threads = 0 ", Box::new(|p| p.threads = 0)),
             (
                 "srks_refresh_every = 0 ",

@@ -263,11 +263,14 @@ fn strategy_names_round_trip() {
     assert_eq!(Strategy::from_name("nope"), None);
 }
 
-/// Iteration totals per strategy and per adaptive rule (run with `--ignored
-/// --nocapture`); the numbers quoted in `krylov_recycle::adaptive`.
+/// Every strategy and every variant of the adaptive rules solves the whole sequence to
+/// the tolerance, agrees with the direct solve, and keeps the contract of its
+/// [`AdaptiveParams`] (no Fischer space when `fischer = 0` and at most `fischer` vectors
+/// otherwise, no Ritz refresh when no rule can plan one, at most `per_refresh` vectors per
+/// refresh and `max_total` in all, no IC rebuild without `ic_grow`). With `--nocapture` it
+/// also prints the iteration totals quoted in `krylov_recycle::adaptive`.
 #[test]
-#[ignore = "measurement, prints a table"]
-fn measure() {
+fn every_rule_variant_converges_and_keeps_its_contract() {
     let mut rows: Vec<(String, Params)> = vec![
         ("pcg".into(), params(Strategy::Pcg)),
         ("srks".into(), params(Strategy::Srks)),
@@ -380,9 +383,11 @@ fn measure() {
             },
         ));
     }
+    let direct = direct_solutions();
     for (name, p) in rows {
         let t = std::time::Instant::now();
-        let r = run(p);
+        let r = run(p.clone());
+        check_contract(&name, &p, &r, &direct);
         let secs = t.elapsed().as_secs_f64();
         let it: Vec<usize> = r.infos.iter().map(|i| i.iterations).collect();
         let added: usize = r.infos.iter().map(|i| i.ritz_added).sum();
@@ -402,6 +407,61 @@ fn measure() {
                 .chunks(6)
                 .map(|c| c.iter().sum::<usize>() / c.len())
                 .collect::<Vec<_>>()
+        );
+    }
+}
+
+/// The assertions of [`every_rule_variant_converges_and_keeps_its_contract`] for one run.
+fn check_contract(name: &str, p: &Params, r: &Run, direct: &[Vec<f64>]) {
+    for (s, (info, u)) in r.infos.iter().zip(&r.solutions).enumerate() {
+        assert!(
+            info.rel_residual <= p.tol,
+            "{name}, system {s}: residual {}",
+            info.rel_residual
+        );
+        let e = rel_err(u, &direct[s]);
+        assert!(
+            e <= 1e-5,
+            "{name}, system {s}: error {e} against the direct solve"
+        );
+    }
+    if p.strategy != Strategy::SrksAdaptive {
+        return;
+    }
+    let a = &p.adaptive;
+    let later = &r.infos[1..];
+    for (s, info) in later.iter().enumerate() {
+        let s = s + 1;
+        assert!(
+            info.initial_space <= a.fischer,
+            "{name}, system {s}: {info:?}"
+        );
+        assert!(
+            info.ritz_added <= a.per_refresh,
+            "{name}, system {s}: {info:?}"
+        );
+        if a.grow == f64::INFINITY && a.every.is_none() {
+            assert_eq!(
+                info.ritz_added, 0,
+                "{name}, system {s}: no rule plans a refresh"
+            );
+        }
+        if a.ic_grow.is_none() {
+            assert_eq!(info.precond_attempts, 0, "{name}, system {s}: IC rebuilt");
+        }
+    }
+    if let Some(max) = a.max_total {
+        let first = r.infos[0].recycled.max(r.infos[1].recycled);
+        let most = r.infos.iter().map(|i| i.recycled).max().unwrap();
+        assert!(
+            most <= max.max(first),
+            "{name}: {most} recycled vectors > {max}"
+        );
+    }
+    if a.fischer > 0 {
+        assert!(
+            later.iter().any(|i| i.initial_space > 0),
+            "{name}: the Fischer space is never used"
         );
     }
 }

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use krylov_recycle::{CsrMatrix, mtx};
+use krylov_recycle::{CsrMatrix, Params, SequenceSolver, Strategy, mtx};
 
 const BIN: &str = env!("CARGO_BIN_EXE_krylov-seq");
 const SOLVERS: [&str; 6] = [
@@ -154,6 +154,35 @@ fn solve_with(dir: &Path, solver: &str, extra: &[&str], systems: usize) -> Run {
     }
 }
 
+/// Iterations per system of `solver` called through the library on `ks` (with the changes
+/// as explicit blocks for `srks-explicit` when `dir` holds `dK` files, plain SRKS
+/// otherwise, as the binary documents).
+fn library_iterations(dir: &Path, ks: &[CsrMatrix], fs: &[Vec<f64>], solver: &str) -> Vec<u64> {
+    let changes = dir.join("dK_0001.mtx").exists();
+    let strategy = match Strategy::from_name(solver).unwrap() {
+        Strategy::SrksExplicit if !changes => Strategy::Srks,
+        s => s,
+    };
+    let mut s = SequenceSolver::new(Params {
+        strategy,
+        tol: TOL,
+        ..Params::default()
+    })
+    .unwrap();
+    let mut u = vec![0.0; ks[0].nrows];
+    (0..ks.len())
+        .map(|k| {
+            let blocks = (k > 0 && changes && strategy == Strategy::SrksExplicit).then(|| {
+                mtx::change_to_blocks(
+                    &mtx::read_change(dir.join(format!("dK_{k:04}.mtx"))).unwrap(),
+                )
+            });
+            let info = s.solve(&ks[k], &fs[k], blocks.as_deref(), &mut u).unwrap();
+            info.iterations as u64
+        })
+        .collect()
+}
+
 fn check_sequence(dir: &Path, layout: &str, n: usize, systems: usize) -> Vec<(String, Run)> {
     generate(dir, n, systems, layout);
     let ks = matrices(dir, systems);
@@ -174,7 +203,23 @@ fn check_sequence(dir: &Path, layout: &str, n: usize, systems: usize) -> Vec<(St
         assert_eq!(per.len(), systems);
         let total: u64 = per.iter().map(|p| p["iterations"].as_u64().unwrap()).sum();
         assert_eq!(j["total_iterations"].as_u64().unwrap(), total);
-        assert!(j["wall_s"].as_f64().unwrap() >= 0.0);
+        // The total time is the sum of the systems' times (to rounding of the sum).
+        let wall = j["wall_s"].as_f64().unwrap();
+        let sum: f64 = per.iter().map(|p| p["time_s"].as_f64().unwrap()).sum();
+        assert!(
+            (wall - sum).abs() <= 1e-9 * sum + 1e-12,
+            "{layout} {solver}: wall_s {wall} != Σ time_s {sum}"
+        );
+        // Independent truth for the iteration counts: the library on the same matrices.
+        let expected = library_iterations(dir, &ks, &fs, solver);
+        let reported: Vec<u64> = per
+            .iter()
+            .map(|p| p["iterations"].as_u64().unwrap())
+            .collect();
+        assert_eq!(
+            reported, expected,
+            "{layout} {solver}: iterations differ from a direct call of the library"
+        );
         for (s, p) in per.iter().enumerate() {
             // Independent truth: the residual recomputed from the files.
             let ku = spmv(&ks[s], &r.solutions[s]);
@@ -390,4 +435,39 @@ fn direct_update_orderings_agree_and_a_bad_ordering_is_refused() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unknown ordering `rcm`"), "{err}");
+}
+
+#[test]
+fn out_of_range_parameters_are_refused_before_reading_files() {
+    // The directory does not exist: the parameter must be reported first.
+    let dir = tmp("bad-params").join("missing");
+    let dir = dir.to_str().unwrap();
+    for (flag, value, needle) in [
+        (
+            "--tol",
+            "2",
+            "tol = 2 is out of range: expected 0 < tol < 1",
+        ),
+        ("--tol", "0", "tol = 0 is out of range"),
+        (
+            "--xi",
+            "-1",
+            "xi = -1 is out of range: expected finite xi >= 0",
+        ),
+        ("--delta", "nan", "delta = NaN is out of range"),
+        ("--threads", "0", "threads = 0 is out of range"),
+        ("--max-iter", "0", "max_iter = 0 is out of range"),
+        (
+            "--srks-refresh-every",
+            "0",
+            "srks_refresh_every = 0 is out of range",
+        ),
+    ] {
+        let arg = format!("{flag}={value}");
+        let out = run(&["--dir", dir, "--solver", "srks", &arg]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{flag} {value}: {stderr}");
+        assert!(stderr.contains(needle), "{flag} {value}: {stderr}");
+        assert!(!stderr.contains("not a directory"), "{stderr}");
+    }
 }
