@@ -16,13 +16,16 @@
 //!
 //! With `dK` files, `--solver srks-explicit` hands each change to the solver as explicit
 //! symmetric blocks; with whole matrices it falls back to plain SRKS and says so on stderr.
-//! All file headers and sizes are checked before the first solve.
+//! The solver parameters are checked first ([`krylov_recycle::Params::validate`]), then
+//! all file headers and sizes, all before the first solve.
 //!
 //! `krylov-seq generate` writes a synthetic sequence: a 2D 5-point Laplacian-like SPD
 //! matrix (random edge stiffnesses, a small diagonal shift and a clamped left column) from
 //! which each later system removes a few neighbouring edges, with random right-hand sides.
 //!
 //! # Example
+//!
+//! From the workspace, `cargo run --release -p krylov-seq -- ARGS` runs it with `ARGS`:
 //!
 //! ```text
 //! krylov-seq generate --out /tmp/seq --n 10000 --systems 20 --seed 1
