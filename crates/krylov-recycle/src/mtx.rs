@@ -67,7 +67,6 @@
 //! Explicit zeros are kept, so a matrix can reserve the sparsity pattern of later changes.
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -83,28 +82,36 @@ pub const MAX_BLOCK_DOFS: usize = 64;
 
 /// An error while reading or writing a Matrix Market file: which file, which line
 /// (1-based, when the error belongs to one) and what went wrong.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{}{}: {kind}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
 pub struct MtxError {
     pub path: PathBuf,
     pub line: Option<usize>,
+    /// Shown in the message; not a `source()`, so that a report of the chain does not
+    /// repeat it.
     pub kind: MtxErrorKind,
 }
 
 /// What went wrong in an [`MtxError`].
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum MtxErrorKind {
     /// The file could not be opened, read or written.
-    Io(io::Error),
+    #[error("{0}")]
+    Io(#[source] io::Error),
     /// The `%%MatrixMarket` banner is missing, malformed or names an unsupported kind.
+    #[error("bad Matrix Market header: {0}")]
     BadHeader(String),
     /// A token that should be a number is not one.
+    #[error("expected {expected}, found {token:?}")]
     BadNumber {
         token: String,
         expected: &'static str,
     },
     /// A NaN or infinite value.
+    #[error("non-finite value {token:?}")]
     NonFinite { token: String },
     /// A row or column index outside `1..=nrows` / `1..=ncols`.
+    #[error("index ({row}, {col}) out of range for a {nrows} x {ncols} matrix")]
     IndexOutOfRange {
         row: usize,
         col: usize,
@@ -112,10 +119,17 @@ pub enum MtxErrorKind {
         ncols: usize,
     },
     /// Sizes disagree: header against data, or file against what the caller expected.
+    #[error("size mismatch: {0}")]
     SizeMismatch(String),
     /// A `symmetric` file has an entry above the diagonal.
+    #[error(
+        "entry ({row}, {col}) is above the diagonal; a symmetric file stores the lower triangle only"
+    )]
     UpperTriangleEntry { row: usize, col: usize },
     /// A symmetric matrix was required and this one is not.
+    #[error(
+        "matrix is not symmetric: entry ({row}, {col}) = {value:e} but ({col}, {row}) = {mirror:e}"
+    )]
     NotSymmetric {
         row: usize,
         col: usize,
@@ -123,72 +137,11 @@ pub enum MtxErrorKind {
         mirror: f64,
     },
     /// The file ends before all announced entries were read.
+    #[error("unexpected end of file: expected {expected} entries, found {found}")]
     UnexpectedEof { expected: usize, found: usize },
     /// Data after the last announced entry.
+    #[error("data after the last announced entry")]
     TrailingData,
-}
-
-impl fmt::Display for MtxError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(line) => write!(f, "{}:{}: {}", self.path.display(), line, self.kind),
-            None => write!(f, "{}: {}", self.path.display(), self.kind),
-        }
-    }
-}
-
-impl fmt::Display for MtxErrorKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Io(e) => write!(f, "{e}"),
-            Self::BadHeader(msg) => write!(f, "bad Matrix Market header: {msg}"),
-            Self::BadNumber { token, expected } => {
-                write!(f, "expected {expected}, found {token:?}")
-            }
-            Self::NonFinite { token } => write!(f, "non-finite value {token:?}"),
-            Self::IndexOutOfRange {
-                row,
-                col,
-                nrows,
-                ncols,
-            } => {
-                write!(
-                    f,
-                    "index ({row}, {col}) out of range for a {nrows} x {ncols} matrix"
-                )
-            }
-            Self::SizeMismatch(msg) => write!(f, "size mismatch: {msg}"),
-            Self::UpperTriangleEntry { row, col } => write!(
-                f,
-                "entry ({row}, {col}) is above the diagonal; a symmetric file stores the lower triangle only"
-            ),
-            Self::NotSymmetric {
-                row,
-                col,
-                value,
-                mirror,
-            } => write!(
-                f,
-                "matrix is not symmetric: entry ({row}, {col}) = {value:e} but ({col}, {row}) = {mirror:e}"
-            ),
-            Self::UnexpectedEof { expected, found } => {
-                write!(
-                    f,
-                    "unexpected end of file: expected {expected} entries, found {found}"
-                )
-            }
-            Self::TrailingData => write!(f, "data after the last announced entry"),
-        }
-    }
-}
-
-impl std::error::Error for MtxError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
-            MtxErrorKind::Io(e) => Some(e),
-            _ => None,
-        }
-    }
 }
 
 impl MtxError {
