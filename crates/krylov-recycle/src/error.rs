@@ -1,5 +1,5 @@
-//! Error types: numerical failures of a solve ([`SolveError`]) and invalid matrix data
-//! ([`MatrixError`]).
+//! Error types: numerical failures of a solve ([`SolveError`]), invalid matrix data
+//! ([`MatrixError`]) and solver parameters outside their range ([`ParamError`]).
 //!
 //! Contract violations that are the caller's bug (a right-hand side of the wrong length)
 //! are still reported as [`SolveError::DimensionMismatch`] rather than a panic, because the
@@ -46,3 +46,46 @@ pub enum SolveError {
 }
 
 pub use cholesky_updown::MatrixError;
+
+/// A solver parameter outside its range ([`Params::validate`](crate::Params::validate),
+/// [`IcParams::validate`](crate::IcParams::validate)). `name` is the field's path in
+/// [`Params`](crate::Params) (`"tol"`, `"adaptive.grow"`, ...), `expected` the allowed
+/// range written with that name, e.g. `tol = 2 is out of range: expected 0 < tol < 1`.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ParamError {
+    /// A real parameter that is NaN, infinite where a finite value is needed, or outside
+    /// its interval.
+    #[error("{name} = {} is out of range: expected {expected}", show(*value))]
+    Real {
+        name: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    /// A count (iterations, threads, systems, ...) outside its range.
+    #[error("{name} = {value} is out of range: expected {expected}")]
+    Count {
+        name: &'static str,
+        value: u64,
+        expected: &'static str,
+    },
+}
+
+/// `x` in positional notation where it is short (`2`, `-1`, `NaN`, `0.001`), otherwise
+/// in scientific notation (`1e-7`, `1e300`).
+fn show(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() || (1e-4..1e16).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+impl ParamError {
+    /// The parameter's name, as in the message.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Real { name, .. } | Self::Count { name, .. } => name,
+        }
+    }
+}

@@ -49,7 +49,7 @@
 //! let mut solver = SequenceSolver::new(Params {
 //!     strategy: Strategy::SrksExplicit,
 //!     ..Params::default()
-//! });
+//! }).unwrap();
 //! let mut u = vec![0.0; n];
 //! let first = solver.solve(&k, &f, None, &mut u).unwrap();
 //! assert!(first.rel_residual < 1e-7);
@@ -106,7 +106,7 @@ pub mod srks;
 mod strategy;
 
 pub use cholesky_updown::{self, CsrMatrix, FillOrdering, MatrixError, SymBlock};
-pub use error::SolveError;
+pub use error::{ParamError, SolveError};
 pub use ic::{IcParams, IncompleteCholesky};
 pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};

@@ -87,8 +87,13 @@ impl std::fmt::Debug for SequenceSolver {
 
 impl SequenceSolver {
     /// A solver for a new sequence. Builds the thread pool when `params.threads > 1`.
-    pub fn new(params: Params) -> Self {
-        Self {
+    ///
+    /// # Errors
+    /// [`ParamError`](crate::ParamError) when a parameter is out of range
+    /// ([`Params::validate`]).
+    pub fn new(params: Params) -> Result<Self, crate::ParamError> {
+        params.validate()?;
+        Ok(Self {
             exec: Exec::new(params.threads),
             ws: CgWorkspace::default(),
             n: 0,
@@ -103,7 +108,7 @@ impl SequenceSolver {
             lambda_min: None,
             analysis: None,
             params,
-        }
+        })
     }
 
     /// The parameters.
