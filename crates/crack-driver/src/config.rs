@@ -365,6 +365,15 @@ impl RunConfig {
     /// # Errors
     /// The first invalid value, named.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_problem()?;
+        self.validate_material()?;
+        self.validate_boundary()?;
+        self.validate_notches()?;
+        self.validate_loading()
+    }
+
+    /// The box: dimension, cell counts, cell size and disorder.
+    fn validate_problem(&self) -> Result<(), ConfigError> {
         let p = &self.problem;
         let bad = |m: String| Err(ConfigError::Invalid(m));
         if p.dim != 2 && p.dim != 3 {
@@ -393,7 +402,22 @@ impl RunConfig {
                 p.disorder
             ));
         }
+        if i64::try_from(p.seed).is_err() {
+            // The configuration is stored as TOML, whose integers are signed 64-bit.
+            return bad(format!(
+                "problem.seed = {} must be at most {} (a TOML integer)",
+                p.seed,
+                i64::MAX
+            ));
+        }
+        Ok(())
+    }
+
+    /// The material: positive finite moduli and thresholds, and either an inertia factor
+    /// or a calibration target.
+    fn validate_material(&self) -> Result<(), ConfigError> {
         let m = &self.material;
+        let bad = |m: String| Err(ConfigError::Invalid(m));
         for (name, v) in [
             ("material.young", m.young),
             ("material.eps_cr", m.eps_cr),
@@ -429,6 +453,14 @@ impl RunConfig {
                 );
             }
         }
+        Ok(())
+    }
+
+    /// The Dirichlet conditions: at least one, one of them loading, each with known dofs
+    /// and a valid selection.
+    fn validate_boundary(&self) -> Result<(), ConfigError> {
+        let dim = self.problem.dim;
+        let bad = |m: String| Err(ConfigError::Invalid(m));
         if self.boundary.is_empty() {
             return bad("boundary: no Dirichlet condition, the stiffness is singular".into());
         }
@@ -443,39 +475,19 @@ impl RunConfig {
                 return bad(format!("boundary[{k}].dofs is empty"));
             }
             for d in &b.dofs {
-                dof_index(d, p.dim).ok_or_else(|| {
-                    ConfigError::Invalid(format!(
-                        "boundary[{k}]: unknown dof `{d}` for dim {}",
-                        p.dim
-                    ))
+                dof_index(d, dim).ok_or_else(|| {
+                    ConfigError::Invalid(format!("boundary[{k}]: unknown dof `{d}` for dim {dim}"))
                 })?;
             }
-            match &b.select {
-                Selection::Face(f) => {
-                    face_from_name(f, p.dim).ok_or_else(|| {
-                        ConfigError::Invalid(format!("boundary[{k}]: unknown face `{f}`"))
-                    })?;
-                }
-                Selection::Nearest { face, point, count } => {
-                    if let Some(f) = face {
-                        face_from_name(f, p.dim).ok_or_else(|| {
-                            ConfigError::Invalid(format!("boundary[{k}]: unknown face `{f}`"))
-                        })?;
-                    }
-                    if point.len() != p.dim || point.iter().any(|x| !x.is_finite()) {
-                        return bad(format!(
-                            "boundary[{k}].point = {point:?} must have {} finite coordinates",
-                            p.dim
-                        ));
-                    }
-                    if *count == 0 {
-                        return bad(format!("boundary[{k}].count must be positive"));
-                    }
-                }
-            }
+            validate_selection(k, &b.select, dim)?;
         }
-        self.validate_notches()?;
+        Ok(())
+    }
+
+    /// The loading: stopping rules and increments in range.
+    fn validate_loading(&self) -> Result<(), ConfigError> {
         let l = &self.loading;
+        let bad = |m: String| Err(ConfigError::Invalid(m));
         if !(0.0..1.0).contains(&l.force_drop) {
             return bad(format!(
                 "loading.force_drop = {} must be in [0, 1)",
@@ -588,6 +600,33 @@ impl RunConfig {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
     }
+}
+
+/// Selection `select` of `boundary[k]` in a `dim`-dimensional box: a known face, and for
+/// `nearest` a finite point of `dim` coordinates and a positive count.
+fn validate_selection(k: usize, select: &Selection, dim: usize) -> Result<(), ConfigError> {
+    let unknown_face = |f: &str| ConfigError::Invalid(format!("boundary[{k}]: unknown face `{f}`"));
+    match select {
+        Selection::Face(f) => {
+            face_from_name(f, dim).ok_or_else(|| unknown_face(f))?;
+        }
+        Selection::Nearest { face, point, count } => {
+            if let Some(f) = face {
+                face_from_name(f, dim).ok_or_else(|| unknown_face(f))?;
+            }
+            if point.len() != dim || point.iter().any(|x| !x.is_finite()) {
+                return Err(ConfigError::Invalid(format!(
+                    "boundary[{k}].point = {point:?} must have {dim} finite coordinates"
+                )));
+            }
+            if *count == 0 {
+                return Err(ConfigError::Invalid(format!(
+                    "boundary[{k}].count must be positive"
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Inertia factor of the built-in problems: the value for which the calibration of

@@ -11,6 +11,7 @@
 //! - [`run`]: the loading algorithms and the run loop.
 //! - [`certify`]: certified early stopping of the elastic-prediction solves.
 //! - [`results`]: the HDF5 result file, crash-safe checkpoints and resume.
+//! - [`error`]: [`error::DriverError`], what failed in building, running or writing a run.
 //!
 //! # References
 //! S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace strategy
@@ -20,6 +21,7 @@
 pub mod certify;
 pub mod config;
 pub mod connectivity;
+pub mod error;
 pub mod model;
 pub mod plot;
 pub mod results;

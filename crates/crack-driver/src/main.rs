@@ -213,10 +213,27 @@ fn main() -> ExitCode {
     match real_main(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes joined by `: `, leaving out a cause whose text the message
+/// already holds (the library's messages quote their source).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string();
+        if text.contains(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
 }
 
 fn init_logging(quiet: bool) {
@@ -240,11 +257,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             init_logging(json);
             let config = load_config(&problem)?;
             let summary = crack_driver::run::mesh_summary(&config, factor)?;
-            if json {
-                println!("{}", serde_json::to_string(&summary)?);
-            } else {
-                println!("{}", serde_json::to_string_pretty(&summary)?);
-            }
+            print_json(&summary, json)?;
         }
         Command::Config { problem } => {
             let config = load_config(&problem)?;
@@ -273,115 +286,149 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             title,
             out,
         } => {
-            let n = delta.len();
-            if [ritz.len(), iterations.len(), time.len()] != [n; 3] {
-                anyhow::bail!(
-                    "--delta, --ritz, --iterations and --time need one value per run each \
-                     (got {n}, {}, {}, {})",
-                    ritz.len(),
-                    iterations.len(),
-                    time.len()
-                );
-            }
-            let runs: Vec<crack_driver::plot::SweepPoint> = (0..n)
-                .map(|i| crack_driver::plot::SweepPoint {
-                    delta: delta[i],
-                    ritz_vectors: ritz[i],
-                    total_iterations: iterations[i],
-                    time_s: time[i],
-                })
-                .collect();
-            let reference = pcg_iterations.zip(pcg_time);
-            crack_driver::plot::delta_sweep(&runs, reference, "PCG", &out, &title)?;
-            println!("wrote {}", out.display());
-        }
-        Command::Run(args) => {
-            let RunArgs {
-                problem,
-                solver,
-                algorithm,
-                max_steps,
-                force_drop,
-                increment,
-                no_equilibrate,
-                xi,
+            let sweep = Sweep {
                 delta,
-                tol,
-                threads,
-                out,
-                resume,
-                checkpoint_every,
-                dump_systems,
-                json,
-                quiet,
-                certify,
-                certify_load_tol,
-                ordering,
-            } = *args;
-            init_logging(quiet || json);
-            let mut config = load_config(&problem)?;
-            if let Some(a) = algorithm {
-                config.loading.algorithm = match a.as_str() {
-                    "elastic-prediction" => Algorithm::ElasticPrediction,
-                    "monotonic" => Algorithm::Monotonic,
-                    other => anyhow::bail!(
-                        "unknown algorithm `{other}` (expected elastic-prediction or monotonic)"
-                    ),
-                };
-            }
-            if let Some(m) = max_steps {
-                config.loading.max_steps = m;
-            }
-            if let Some(f) = force_drop {
-                config.loading.force_drop = f;
-            }
-            if let Some(i) = increment {
-                config.loading.increment = i;
-            }
-            if no_equilibrate {
-                config.loading.equilibrate = false;
-            }
-            config.validate()?;
-            let solver: SolverChoice = solver.parse()?;
-            let ordering = krylov_recycle::FillOrdering::parse(&ordering).with_context(|| {
-                format!("unknown ordering `{ordering}` (expected amd, nd or auto)")
-            })?;
-            let out = match (out, &resume) {
-                (Some(o), Some(r)) if &o != r => anyhow::bail!(
-                    "--out {} differs from --resume {}: a resumed run keeps writing to its own file",
-                    o.display(),
-                    r.display()
-                ),
-                (Some(o), _) => o,
-                (None, Some(r)) => r.clone(),
-                (None, None) => anyhow::bail!("--out F.h5 is required"),
+                ritz,
+                iterations,
+                time,
             };
-            let options = RunOptions {
-                solver,
-                xi,
-                delta,
-                tol,
-                threads,
-                out,
-                resume: resume.is_some(),
-                max_steps_override: max_steps,
-                checkpoint_every,
-                dump_systems,
-                progress: !quiet && !json && std::io::stderr().is_terminal(),
-                quiet: quiet || json,
-                certify,
-                certify_load_tol,
-                ordering,
-            };
-            let summary = crack_driver::run::run(&config, &options)?;
-            if json {
-                println!("{}", serde_json::to_string(&summary)?);
-            } else if !quiet {
-                println!("{}", serde_json::to_string_pretty(&summary)?);
-            }
+            plot_sweep(&sweep, pcg_iterations.zip(pcg_time), &title, &out)?;
         }
+        Command::Run(args) => run(*args)?,
     }
     Ok(())
+}
+
+/// `value` as one line of JSON (`json`) or pretty-printed.
+fn print_json(value: &impl serde::Serialize, json: bool) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(value)?);
+    } else {
+        println!("{}", serde_json::to_string_pretty(value)?);
+    }
+    Ok(())
+}
+
+/// The values of `crack plot-sweep`, one per run each.
+struct Sweep {
+    delta: Vec<f64>,
+    ritz: Vec<f64>,
+    iterations: Vec<f64>,
+    time: Vec<f64>,
+}
+
+/// `crack plot-sweep`: checks that every list has one value per run and draws the figure.
+fn plot_sweep(
+    sweep: &Sweep,
+    reference: Option<(f64, f64)>,
+    title: &str,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    let n = sweep.delta.len();
+    let lengths = [sweep.ritz.len(), sweep.iterations.len(), sweep.time.len()];
+    if lengths != [n; 3] {
+        anyhow::bail!(
+            "--delta, --ritz, --iterations and --time need one value per run each \
+             (got {n}, {}, {}, {})",
+            lengths[0],
+            lengths[1],
+            lengths[2]
+        );
+    }
+    let runs: Vec<crack_driver::plot::SweepPoint> = (0..n)
+        .map(|i| crack_driver::plot::SweepPoint {
+            delta: sweep.delta[i],
+            ritz_vectors: sweep.ritz[i],
+            total_iterations: sweep.iterations[i],
+            time_s: sweep.time[i],
+        })
+        .collect();
+    crack_driver::plot::delta_sweep(&runs, reference, "PCG", out, title)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `crack run`: the configuration with the command line's loading overrides, the run
+/// options, the run and its summary.
+fn run(args: RunArgs) -> anyhow::Result<()> {
+    let (json, quiet) = (args.json, args.quiet);
+    init_logging(quiet || json);
+    let config = run_config(&args)?;
+    let options = run_options(args)?;
+    let summary = crack_driver::run::run(&config, &options)?;
+    if json || !quiet {
+        print_json(&summary, json)?;
+    }
+    Ok(())
+}
+
+/// The problem of `crack run` with `--algorithm`, `--max-steps`, `--force-drop`,
+/// `--increment` and `--no-equilibrate` applied, validated.
+fn run_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
+    let mut config = load_config(&args.problem)?;
+    let loading = &mut config.loading;
+    if let Some(a) = &args.algorithm {
+        loading.algorithm = match a.as_str() {
+            "elastic-prediction" => Algorithm::ElasticPrediction,
+            "monotonic" => Algorithm::Monotonic,
+            other => anyhow::bail!(
+                "unknown algorithm `{other}` (expected elastic-prediction or monotonic)"
+            ),
+        };
+    }
+    if let Some(m) = args.max_steps {
+        loading.max_steps = m;
+    }
+    if let Some(f) = args.force_drop {
+        loading.force_drop = f;
+    }
+    if let Some(i) = args.increment {
+        loading.increment = i;
+    }
+    if args.no_equilibrate {
+        loading.equilibrate = false;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+/// The run options of `crack run`: solver, ordering, output (or the resumed file).
+fn run_options(args: RunArgs) -> anyhow::Result<RunOptions> {
+    let solver: SolverChoice = args.solver.parse()?;
+    let ordering = krylov_recycle::FillOrdering::parse(&args.ordering).with_context(|| {
+        format!(
+            "unknown ordering `{}` (expected amd, nd or auto)",
+            args.ordering
+        )
+    })?;
+    let out = match (args.out, &args.resume) {
+        (Some(o), Some(r)) if &o != r => anyhow::bail!(
+            "--out {} differs from --resume {}: a resumed run keeps writing to its own file",
+            o.display(),
+            r.display()
+        ),
+        (Some(o), _) => o,
+        (None, Some(r)) => r.clone(),
+        (None, None) => anyhow::bail!("--out F.h5 is required"),
+    };
+    let (json, quiet) = (args.json, args.quiet);
+    Ok(RunOptions {
+        solver,
+        xi: args.xi,
+        delta: args.delta,
+        tol: args.tol,
+        threads: args.threads,
+        out,
+        resume: args.resume.is_some(),
+        max_steps_override: args.max_steps,
+        checkpoint_every: args.checkpoint_every,
+        dump_systems: args.dump_systems,
+        progress: !quiet && !json && std::io::stderr().is_terminal(),
+        quiet: quiet || json,
+        certify: args.certify,
+        certify_load_tol: args.certify_load_tol,
+        ordering,
+    })
 }
 
 /// Figures of one or more result files, labelled by their solver.

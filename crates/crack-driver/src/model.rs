@@ -16,6 +16,7 @@ use krylov_recycle::{CsrMatrix, SymBlock};
 use lattice_mesh::{Bond, BoxSpec, Lattice};
 
 use crate::config::{RunConfig, Selection, dof_index, face_from_name};
+use crate::error::DriverError;
 
 /// The problem ready to be solved.
 pub struct Problem {
@@ -59,7 +60,7 @@ impl Problem {
     /// # Errors
     /// Invalid mesh or material, notches that cut the lattice in pieces, a selection that
     /// matches no particle, conflicting prescriptions.
-    pub fn build(config: &RunConfig) -> anyhow::Result<Self> {
+    pub fn build(config: &RunConfig) -> Result<Self, DriverError> {
         config.validate()?;
         let p = &config.problem;
         let mut cells = [1u32; 3];
@@ -224,7 +225,7 @@ impl Problem {
     }
 }
 
-fn material_of(config: &RunConfig) -> anyhow::Result<Material> {
+fn material_of(config: &RunConfig) -> Result<Material, DriverError> {
     let m = &config.material;
     let base = Material {
         young: m.young,
@@ -261,7 +262,7 @@ fn material_of(config: &RunConfig) -> anyhow::Result<Material> {
 }
 
 /// The Dirichlet conditions of `config` as prescribed dofs.
-fn prescriptions(config: &RunConfig, lattice: &Lattice) -> anyhow::Result<Vec<Prescribed>> {
+fn prescriptions(config: &RunConfig, lattice: &Lattice) -> Result<Vec<Prescribed>, DriverError> {
     let dim = config.problem.dim;
     let mut out = Vec::new();
     for (k, bc) in config.boundary.iter().enumerate() {
@@ -288,10 +289,10 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> anyhow::Result<Vec<Pr
             }
         };
         if particles.is_empty() {
-            anyhow::bail!(
-                "boundary[{k}]: the selection {:?} matches no particle",
-                bc.select
-            );
+            return Err(DriverError::EmptySelection {
+                index: k,
+                selection: format!("{:?}", bc.select),
+            });
         }
         for &p in &particles {
             for d in &bc.dofs {
@@ -316,7 +317,7 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> anyhow::Result<Vec<Pr
 /// A notch that cuts a part of the specimen off is an error rather than a fragment: the
 /// part would make `K^0` singular before the first solve, where the run's fragment
 /// handling (which acts on broken bonds) does not reach.
-fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> anyhow::Result<Vec<Bond>> {
+fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> Result<Vec<Bond>, DriverError> {
     if config.notch.is_empty() {
         return Ok(Vec::new());
     }
@@ -335,12 +336,7 @@ fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> anyhow::Result<Vec<
             sizes[conn.label(p) as usize] += 1;
         }
         sizes.sort_unstable_by(|a, b| b.cmp(a));
-        anyhow::bail!(
-            "notch: the notches cut the lattice into {} pieces of {:?} particles; a notch \
-             must leave the specimen in one piece",
-            sizes.len(),
-            sizes
-        );
+        return Err(DriverError::NotchSplitsLattice { sizes });
     }
     tracing::info!(bonds = cut.len(), "notch bonds removed");
     Ok(cut)

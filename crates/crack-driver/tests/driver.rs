@@ -7,7 +7,7 @@ use std::process::Command;
 
 use crack_driver::config::{Algorithm, RunConfig};
 use crack_driver::results::{StepRecord, read_results};
-use crack_driver::run::{RunOptions, SolverChoice, run};
+use crack_driver::run::{RunOptions, RunStatus, SolverChoice, run};
 use krylov_recycle::FillOrdering;
 
 fn tmp(name: &str) -> PathBuf {
@@ -179,14 +179,15 @@ fn a_run_to_failure_stops_and_says_so() {
     let out = tmp("fail.h5");
     let summary = run_with(&config, "direct", &out);
     assert!(summary.failed, "{summary:?}");
+    let text = summary.status.to_string();
     assert!(
-        summary.status.contains("cut from the supports"),
-        "{}",
-        summary.status
+        matches!(summary.status, RunStatus::LoadedSetCut { .. })
+            && text.contains("cut from the supports"),
+        "{text}"
     );
     let (_, _, steps, finals) = read_results(&out).unwrap();
     assert_eq!(steps.len(), summary.steps);
-    assert_eq!(finals.status, summary.status);
+    assert_eq!(finals.status, text);
     assert_eq!(
         finals.broken.iter().filter(|&&b| b != 0).count(),
         summary.broken_bonds

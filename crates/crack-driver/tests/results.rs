@@ -641,11 +641,13 @@ const CHILD_ENV: &str = "CRACK_RESULTS_CHILD";
 /// that kills land in the middle of writes.
 const CRASH_MESH: (usize, usize) = (3000, 9000);
 
-/// The writer process of the crash test; a no-op in a normal test run.
+/// The writer process of the crash test, which runs it with `--ignored`; not a test of
+/// its own.
 #[test]
+#[ignore = "the writer process of sigkill_at_random_times_leaves_a_readable_prefix"]
 fn child_writer() {
     let Ok(spec) = std::env::var(CHILD_ENV) else {
-        return;
+        panic!("{CHILD_ENV} is not set: this is the crash test's writer process");
     };
     let (path, every) = spec.split_once(';').unwrap();
     let (path, every): (&Path, usize) = (Path::new(path), every.parse().unwrap());
@@ -677,7 +679,13 @@ fn sigkill_at_random_times_leaves_a_readable_prefix() {
         let mut saved = 0;
         for round in 0..6 {
             let mut child = Command::new(&exe)
-                .args(["--exact", "child_writer", "--test-threads=1", "--nocapture"])
+                .args([
+                    "--exact",
+                    "child_writer",
+                    "--ignored",
+                    "--test-threads=1",
+                    "--nocapture",
+                ])
                 .env(CHILD_ENV, format!("{};{every}", path.display()))
                 .stdout(Stdio::null())
                 .stderr(Stdio::null())

@@ -1,0 +1,127 @@
+//! The error type of the library: what failed in building a problem, running it or
+//! writing its results, with the file, step or field concerned named in the message.
+//!
+//! Errors of the other crates keep their own type inside a variant ([`ConfigError`],
+//! [`MeshError`], [`FemError`], [`SolveError`], [`ResultsError`], [`MtxError`]), so a
+//! caller can match on the cause; the variant's message adds the context (which system
+//! was being solved, which file was being resumed).
+
+use std::io;
+use std::path::PathBuf;
+
+use beam_fem::FemError;
+use krylov_recycle::SolveError;
+use krylov_recycle::mtx::MtxError;
+use lattice_mesh::MeshError;
+
+use crate::config::ConfigError;
+use crate::results::ResultsError;
+
+/// Why a problem could not be built, run or written.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    /// An invalid configuration value, an unreadable configuration file or an unknown
+    /// built-in problem.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The lattice could not be generated from the configured box.
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// The beam model, the dof map or the material calibration could not be built.
+    #[error(transparent)]
+    Model(#[from] FemError),
+    /// A boundary condition whose selection matches no particle of the lattice.
+    #[error("boundary[{index}]: the selection {selection} matches no particle")]
+    EmptySelection {
+        /// Index of the condition in `boundary`.
+        index: usize,
+        /// The selection, as written in the configuration (debug form).
+        selection: String,
+    },
+    /// The notches cut the lattice into several pieces.
+    #[error(
+        "notch: the notches cut the lattice into {} pieces of {sizes:?} particles; a notch \
+         must leave the specimen in one piece",
+        sizes.len()
+    )]
+    NotchSplitsLattice {
+        /// Particles per piece, largest first.
+        sizes: Vec<usize>,
+    },
+    /// A solver name that is none of [`crate::run::SolverChoice::NAMES`].
+    #[error(
+        "unknown solver `{name}` (expected one of {})",
+        crate::run::SolverChoice::NAMES
+    )]
+    UnknownSolver {
+        /// The name given.
+        name: String,
+    },
+    /// Run options that cannot be used together or a value out of range.
+    #[error("{0}")]
+    InvalidOptions(String),
+    /// The output path cannot take the result file (checked before any computation).
+    #[error("output {}: {reason}", path.display())]
+    Output {
+        /// The result file path.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A linear solve or a preconditioner (re)build of the sequence failed.
+    #[error("{context}: {source}")]
+    Solver {
+        /// What was being solved or built, e.g. `solving system 12`.
+        context: String,
+        /// The solver's error.
+        source: SolveError,
+    },
+    /// The symbolic analysis of the Cholesky factor failed.
+    #[error("symbolic analysis ({ordering}): {message}")]
+    Analysis {
+        /// The fill-reducing ordering analysed.
+        ordering: String,
+        /// What the analysis reported.
+        message: String,
+    },
+    /// Writing or reading the result file failed.
+    #[error(transparent)]
+    Results(#[from] ResultsError),
+    /// The result file to resume cannot be opened as a result file.
+    #[error("cannot resume {}: {source}", path.display())]
+    Resume {
+        /// The result file path.
+        path: PathBuf,
+        /// Why it cannot be read.
+        source: ResultsError,
+    },
+    /// The result file to resume is readable but its run cannot be continued.
+    #[error("{}: {reason}", path.display())]
+    StoredRun {
+        /// The result file path.
+        path: PathBuf,
+        /// What is wrong with the stored run.
+        reason: String,
+    },
+    /// A file or directory of `--dump-systems` cannot be written.
+    #[error("{what} {}: {source}", path.display())]
+    Io {
+        /// What was being done, e.g. `cannot write`.
+        what: &'static str,
+        /// The file or directory.
+        path: PathBuf,
+        /// The I/O error.
+        source: io::Error,
+    },
+    /// A Matrix Market file of `--dump-systems` cannot be written.
+    #[error(transparent)]
+    Dump(#[from] MtxError),
+}
+
+impl DriverError {
+    /// A [`DriverError::Solver`] with its context.
+    pub(crate) fn solver(context: impl Into<String>) -> impl FnOnce(SolveError) -> Self {
+        let context = context.into();
+        move |source| Self::Solver { context, source }
+    }
+}
