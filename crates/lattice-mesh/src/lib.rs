@@ -56,6 +56,7 @@ mod spec;
 mod voronoi2d;
 
 pub use lattice::FACET_TOLERANCE;
+pub use spec::H_RANGE;
 
 use serde::{Deserialize, Serialize};
 

@@ -5,6 +5,12 @@
 
 use crate::{BoxSpec, MeshError};
 
+/// The cell sizes `h` a [`BoxSpec`] accepts. The Voronoi libraries compare coordinates
+/// with absolute tolerances: below `h ≈ 1e-10` they report inconsistent cells (and
+/// `voronator` can panic below `1e-300`); the range keeps a margin of four decades, and
+/// lattices of any other size are these scaled.
+pub const H_RANGE: (f64, f64) = (1e-6, 1e6);
+
 impl BoxSpec {
     /// Number of cells (hence particles) along each used axis: `cells[..dim]`.
     ///
@@ -26,7 +32,7 @@ impl BoxSpec {
     /// # Errors
     ///
     /// [`MeshError::InvalidSpec`], naming the field, when `dim` is not 2 or 3, `h` is not a
-    /// finite positive number, a used entry of `cells` is zero, `disorder` is NaN or outside
+    /// finite positive number in [`H_RANGE`], a used entry of `cells` is zero, `disorder` is NaN or outside
     /// `[0, 1]`, or the particle count does not fit in a `u32` index.
     ///
     /// # Example
@@ -47,6 +53,13 @@ impl BoxSpec {
             return invalid(format!(
                 "h (cell size) must be finite and > 0, got {}",
                 self.h
+            ));
+        }
+        if !(H_RANGE.0..=H_RANGE.1).contains(&self.h) {
+            return invalid(format!(
+                "h (cell size) = {} is outside [{:e}, {:e}], where the Voronoi libraries' \
+                 absolute tolerances hold (scale the units)",
+                self.h, H_RANGE.0, H_RANGE.1
             ));
         }
         if !(0.0..=1.0).contains(&self.disorder) {
