@@ -74,9 +74,10 @@ pub struct MaterialConfig {
     pub linear_criterion: bool,
 }
 
-/// Which particles a condition applies to.
+/// Which particles a condition applies to: a table with exactly one of the keys `face`
+/// and `nearest`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(rename_all = "kebab-case", try_from = "SelectionTable")]
 pub enum Selection {
     /// Every particle whose cell touches the named face (`xmin`, `ymax`, ...).
     Face(String),
@@ -86,6 +87,39 @@ pub enum Selection {
         point: Vec<f64>,
         count: usize,
     },
+}
+
+/// The TOML form of a [`Selection`], read as a struct so that an unknown or a second key
+/// is an error that names it (serde's enum form only says "wanted exactly 1 element").
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SelectionTable {
+    face: Option<String>,
+    nearest: Option<NearestTable>,
+}
+
+/// The `nearest` table of a [`Selection::Nearest`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NearestTable {
+    face: Option<String>,
+    point: Vec<f64>,
+    count: usize,
+}
+
+impl TryFrom<SelectionTable> for Selection {
+    type Error = String;
+
+    fn try_from(t: SelectionTable) -> Result<Self, String> {
+        match (t.face, t.nearest) {
+            (Some(face), None) => Ok(Self::Face(face)),
+            (None, Some(NearestTable { face, point, count })) => {
+                Ok(Self::Nearest { face, point, count })
+            }
+            (Some(_), Some(_)) => Err("select: give `face` or `nearest`, not both".into()),
+            (None, None) => Err("select: give `face` or `nearest`".into()),
+        }
+    }
 }
 
 /// Prescribe `dofs` of the selected particles to `value` (the unit load when non-zero).
