@@ -328,11 +328,9 @@ proptest! {
         garbage in proptest::collection::vec(any::<u8>(), 0..64),
     ) {
         let text = config.to_toml();
-        let mut end = cut.index(text.len() + 1);
-        while !text.is_char_boundary(end) {
-            end -= 1;
-        }
-        let mut bytes = text[..end].as_bytes().to_vec();
+        // Cut anywhere, a multi-byte character included: invalid UTF-8 is a case too.
+        let end = cut.index(text.len() + 1);
+        let mut bytes = text.as_bytes()[..end].to_vec();
         bytes.extend_from_slice(&garbage);
         let path = scratch("garbled.toml");
         std::fs::write(&path, &bytes).unwrap();

@@ -110,11 +110,7 @@ impl Setup {
                 "resuming is supported for elastic-prediction runs only".into(),
             ));
         }
-        let status: RunStatus = resumed
-            .final_state
-            .status
-            .parse()
-            .map_err(|e| stored_run(format!("{e}")))?;
+        let status: RunStatus = resumed.final_state.status.parse().map_err(stored_run)?;
         let extendable =
             status == RunStatus::MaxSteps && config.loading.max_steps > resumed.steps.len();
         if status != RunStatus::Running && !extendable {
@@ -515,7 +511,7 @@ impl<'a> Simulation<'a> {
                 "force {:.4e}  iterations {}  residual {:.1e}",
                 self.last_force, info.iterations, info.rel_residual
             ));
-        } else if !self.options.quiet && (self.steps % 50 == 0 || self.steps == 1) {
+        } else if !self.options.quiet && (self.steps.is_multiple_of(50) || self.steps == 1) {
             tracing::info!(
                 step = self.steps,
                 force = self.last_force,
