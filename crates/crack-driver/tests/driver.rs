@@ -208,6 +208,41 @@ fn unwritable_output_fails_before_computing() {
     );
 }
 
+#[test]
+fn library_errors_say_what_failed() {
+    use crack_driver::error::DriverError;
+    fn send_sync<T: Send + Sync + 'static>() {}
+    send_sync::<DriverError>();
+
+    let config = small_p0(8, 5);
+    let err = "cholmod".parse::<SolverChoice>().unwrap_err();
+    assert!(matches!(&err, DriverError::UnknownSolver { name } if name == "cholmod"));
+    assert!(err.to_string().contains("srks-explicit"), "{err}");
+
+    let mut options = RunOptions::new("direct".parse().unwrap(), tmp("certify.h5"));
+    options.certify = true;
+    options.certify_load_tol = f64::NAN;
+    let err = run(&config, &options).unwrap_err();
+    assert!(matches!(err, DriverError::InvalidOptions(_)), "{err}");
+    assert!(err.to_string().contains("--certify-load-tol"), "{err}");
+
+    let missing = tmp("never-written.h5");
+    let mut options = RunOptions::new("direct".parse().unwrap(), missing.clone());
+    options.resume = true;
+    let err = run(&config, &options).unwrap_err();
+    assert!(
+        matches!(&err, DriverError::Resume { path, .. } if path == &missing),
+        "{err}"
+    );
+    assert!(err.to_string().contains("never-written.h5"), "{err}");
+
+    let mut bad = config.clone();
+    bad.problem.h = 1e-9;
+    let err = crack_driver::model::Problem::build(&bad).unwrap_err();
+    assert!(matches!(err, DriverError::Mesh(_)), "{err}");
+    assert!(err.to_string().contains("h (cell size)"), "{err}");
+}
+
 fn crack() -> Command {
     Command::new(env!("CARGO_BIN_EXE_crack"))
 }
