@@ -238,8 +238,9 @@ pub struct FinalState {
     pub displacement: Vec<f64>,
     /// 1 for a broken bond, 0 otherwise, `/final/broken` `[bonds]`.
     pub broken: Vec<u8>,
-    /// `"running"` ([`STATUS_RUNNING`]) until the run ends, then why it ended, e.g.
-    /// `"max-steps"`, `"force-drop"` or `"failed: <reason>"` (root attribute `status`).
+    /// `"running"` ([`STATUS_RUNNING`]) until the run ends, then why it ended (root
+    /// attribute `status`): the text of a [`RunStatus`](crate::run::RunStatus) for the
+    /// runs of [`crate::run`], e.g. `"stopped: max-steps"` or `"failed: ..."`.
     pub status: String,
     /// `(step, particles)` pairs: at `step`, a fragment of `particles` particles came loose,
     /// `/final/fragments` `[k, 2]`.
@@ -511,7 +512,7 @@ impl ResultWriter {
     }
 
     /// Writes the final file: all steps, `state`, and `state.status` as the run's status
-    /// (e.g. `"max-steps"`). With status `"running"` the file stays resumable.
+    /// (e.g. `"stopped: max-steps"`). With status `"running"` the file stays resumable.
     ///
     /// # Errors
     ///
