@@ -7,7 +7,7 @@ use std::process::Command;
 
 use crack_driver::config::{Algorithm, RunConfig};
 use crack_driver::results::{StepRecord, read_results};
-use crack_driver::run::{RunOptions, SolverChoice, run};
+use crack_driver::run::{RunOptions, RunStatus, SolverChoice, run};
 use krylov_recycle::FillOrdering;
 
 fn tmp(name: &str) -> PathBuf {
@@ -179,14 +179,15 @@ fn a_run_to_failure_stops_and_says_so() {
     let out = tmp("fail.h5");
     let summary = run_with(&config, "direct", &out);
     assert!(summary.failed, "{summary:?}");
+    let text = summary.status.to_string();
     assert!(
-        summary.status.contains("cut from the supports"),
-        "{}",
-        summary.status
+        matches!(summary.status, RunStatus::LoadedSetCut { .. })
+            && text.contains("cut from the supports"),
+        "{text}"
     );
     let (_, _, steps, finals) = read_results(&out).unwrap();
     assert_eq!(steps.len(), summary.steps);
-    assert_eq!(finals.status, summary.status);
+    assert_eq!(finals.status, text);
     assert_eq!(
         finals.broken.iter().filter(|&&b| b != 0).count(),
         summary.broken_bonds
@@ -205,6 +206,41 @@ fn unwritable_output_fails_before_computing() {
         format!("{err:#}").contains("/nonexistent-dir/sub/out.h5"),
         "{err:#}"
     );
+}
+
+#[test]
+fn library_errors_say_what_failed() {
+    use crack_driver::error::DriverError;
+    fn send_sync<T: Send + Sync + 'static>() {}
+    send_sync::<DriverError>();
+
+    let config = small_p0(8, 5);
+    let err = "cholmod".parse::<SolverChoice>().unwrap_err();
+    assert!(matches!(&err, DriverError::UnknownSolver { name } if name == "cholmod"));
+    assert!(err.to_string().contains("srks-explicit"), "{err}");
+
+    let mut options = RunOptions::new("direct".parse().unwrap(), tmp("certify.h5"));
+    options.certify = true;
+    options.certify_load_tol = f64::NAN;
+    let err = run(&config, &options).unwrap_err();
+    assert!(matches!(err, DriverError::InvalidOptions(_)), "{err}");
+    assert!(err.to_string().contains("--certify-load-tol"), "{err}");
+
+    let missing = tmp("never-written.h5");
+    let mut options = RunOptions::new("direct".parse().unwrap(), missing.clone());
+    options.resume = true;
+    let err = run(&config, &options).unwrap_err();
+    assert!(
+        matches!(&err, DriverError::Resume { path, .. } if path == &missing),
+        "{err}"
+    );
+    assert!(err.to_string().contains("never-written.h5"), "{err}");
+
+    let mut bad = config.clone();
+    bad.problem.h = 1e-9;
+    let err = crack_driver::model::Problem::build(&bad).unwrap_err();
+    assert!(matches!(err, DriverError::Mesh(_)), "{err}");
+    assert!(err.to_string().contains("h (cell size)"), "{err}");
 }
 
 fn crack() -> Command {
