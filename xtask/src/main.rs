@@ -17,13 +17,16 @@
 //!
 //! Results go to `results/<problem>/<solver>.h5` with a `summary.md` table like the
 //! paper's Tables 3 and 4 (time, total iterations, first-system iterations, Ritz vectors,
-//! ratios to PCG). xtask depends on std only; it spawns cargo and the `crack` binary.
+//! ratios to PCG). xtask spawns cargo and the `crack` binary; its only dependencies are
+//! serde and toml, to read the paper's numbers from `data/paper.toml`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 mod json;
+mod paper;
+mod repo_checks;
 mod reproduce;
 mod run_cache;
 
