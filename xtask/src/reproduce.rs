@@ -35,14 +35,20 @@
 //! later reproduction with the same code reuses it, so a stopped reproduction resumes
 //! where it stopped and a report can be rebuilt without rerunning. A run killed part-way
 //! (PA at full size takes hours) is continued from its last checkpoint, with the same
-//! bits as an uninterrupted run. `--fresh` repeats every run. `--jobs N` first lets every step name its runs without running anything,
-//! then runs the missing ones N at a time (one core each), then writes the report from
-//! their summaries. No command depends on the outcome of another (ξ after Table 2 is
-//! fixed, not the sweep's fastest), so the planned runs are exactly those the report needs.
-//! Two runs at once on this 2-vCPU machine slowed each other unevenly: P0 to failure took
-//! PCG 43.7 s and SRKS-explicit 28.3 s beside another run, against 24.2 s and 19.6 s alone.
-//! So `--jobs 2` is for iteration counts and crack paths, which it does not change;
-//! times to be compared come from `--jobs 1` (each section says how its runs went).
+//! bits as an uninterrupted run. `--fresh` repeats every run.
+//!
+//! `--jobs N` first lets every step name its runs without running anything, then runs the
+//! missing ones N at a time (one core each), then writes the report from their summaries.
+//! No command depends on the outcome of another (ξ after Table 2 is fixed, not the
+//! sweep's fastest), so the planned runs are exactly those the report needs. Runs that
+//! share a machine share its memory bandwidth and last-level cache, which slows the
+//! solvers unevenly (PCG by more than SRKS-explicit on P0). So
+//! `--jobs 2` is for iteration counts and crack paths, which it does not change; times to
+//! be compared come from `--jobs 1` (each section says how its runs went).
+//!
+//! The paper's numbers that the report sets beside ours are in `data/paper.toml`
+//! ([`crate::paper`]). Each step gathers its runs in [`steps`] and hands them to one
+//! function of [`sections`], which writes its section and runs nothing.
 //!
 //! # References
 //! S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace strategy
@@ -90,9 +96,9 @@ const XI: &str = "1e-3";
 /// Ritz selection thresholds δ of the Figs 8 and 10 sweeps.
 const DELTA_SWEEP: [&str; 7] = ["1e-4", "1e-5", "1e-6", "1e-7", "1e-8", "1e-10", "1e-12"];
 
-/// δ of the fastest run of full-size PA's sweep over its first 40 systems (session 10),
-/// which full mode also runs over the comparison's systems. Fixed rather than taken from
-/// the sweep, so that what runs does not depend on earlier timings.
+/// δ of the fastest run of full-size PA's sweep over its first 40 systems, which full mode
+/// also runs over the comparison's systems. Fixed rather than taken from the sweep, so
+/// that what runs does not depend on earlier timings.
 const PA_SWEEP_FASTEST: &str = "1e-8";
 
 /// Monotonic increments of Figs 2–3, in units of the first critical load factor.

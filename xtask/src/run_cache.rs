@@ -3,18 +3,18 @@
 //!
 //! A run that succeeded leaves `NAME.h5.run` beside `NAME.h5`: the command, the code key,
 //! the one-line JSON summary `crack run --json` printed, and how many runs were going at
-//! once when it ran (`jobs N`; its times are only comparable with that in mind). A later `reproduce` that
-//! would issue the same command with the same code key takes the JSON from there instead
-//! of running again; the times in it are those of the original run. The code key is the
-//! git tree of `crates/`, `data/` and `Cargo.lock`, so any change to what the `crack`
-//! binary computes makes every kept run stale. With uncommitted changes under those paths
-//! there is no key: nothing is reused and nothing is kept.
+//! once when it ran (`jobs N`; its times are only comparable with that in mind). A later
+//! `reproduce` that would issue the same command with the same code key takes the JSON
+//! from there instead of running again; the times in it are those of the original run.
+//! The code key is the git tree of `crates/`, `data/` and `Cargo.lock`, so any change to
+//! what the `crack` binary computes makes every kept run stale. With uncommitted changes
+//! under those paths there is no key: nothing is reused and nothing is kept.
 //!
 //! The summary is written to a temporary file and renamed, so a killed run leaves either
 //! no summary or a whole one, never a summary of a result file that was not finished.
 //!
 //! A run in progress is marked by `NAME.h5.partial` (command, code key, jobs). If it is
-//! killed (a stopped reproduction, the end of a session), the next `reproduce` that issues
+//! killed (a stopped reproduction, a machine shut down), the next `reproduce` that issues
 //! the same command with the same code key continues it with `crack run --resume`, which
 //! gives bit for bit the result file of an uninterrupted run. Its summary is the one that
 //! invocation prints, which counts the whole file (its `wall_s` adds the stored systems'
