@@ -26,6 +26,7 @@ use std::process::{Command, ExitCode};
 
 mod json;
 mod paper;
+#[cfg(test)]
 mod repo_checks;
 mod reproduce;
 mod run_cache;
