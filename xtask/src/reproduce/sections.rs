@@ -1015,7 +1015,10 @@ pub(super) fn ratio(a: f64, b: f64, digits: usize) -> String {
 
 #[cfg(test)]
 mod tests {
+    use super::super::{DELTA_SWEEP, FULL, Sizes};
     use super::*;
+    use crate::paper::PAPER_TOML;
+    use crate::root;
 
     #[test]
     fn counts_and_ratios_format_missing_values_as_dashes() {
@@ -1033,5 +1036,300 @@ mod tests {
         assert_eq!(grouped(240000), "240 000");
         assert_eq!(grouped(12), "12");
         assert_eq!(cells(&[40, 40, 40]), "40×40×40");
+    }
+
+    /// A successful run whose numbers are all far from the paper's.
+    fn run(solver: &str, h5: &str, seed: u32) -> RunResult {
+        let json = format!(
+            r#"{{"steps":{},"total_iterations":{},"first_system_iterations":{},"ritz_vectors":{},"wall_s":{}.5,"solve_s":{}.25,"precond_s":0.75,"max_rel_residual":3e-9,"precond_nnz":{},"nnz_k":{},"broken_bonds":7,"peak_force":0.5,"fragments":0,"dofs":5,"nnz":7,"fill_ratio":0.5,"particles":3,"bonds":9,"mean_connectivity":6.5,"mesh_s":0.5,"assembly_s":0.25}}"#,
+            3001 + seed,
+            7_000_001 + 13 * seed,
+            5003 + seed,
+            901 + seed,
+            7777 + seed,
+            6666 + seed,
+            800_007 + seed,
+            700_001 + seed,
+        );
+        let inv = Invocation {
+            cmd: format!("crack run --solver {solver} --out {h5}"),
+            json,
+            error: None,
+        };
+        RunResult {
+            row: inv.row(solver),
+            inv,
+            h5: h5.into(),
+        }
+    }
+
+    fn drawn() -> Result<String, String> {
+        Ok("crack plot".into())
+    }
+
+    /// The runs of PA's or PB's step in full mode.
+    fn large_runs(paper: &Paper, problem: Large) -> LargeRuns {
+        let prefix = problem.sweep(&FULL);
+        let delta = problem.best(paper).delta_arg();
+        let srks = |d: &str, seed| run("srks-explicit", &format!("x/srks-delta-{d}.h5"), seed);
+        LargeRuns {
+            problem,
+            quick: false,
+            prefix,
+            pcg: run("pcg", "x/pcg.h5", 1),
+            direct: run("direct-update", "x/direct.h5", 2),
+            main: prefix.map(|_| srks(&delta, 3)),
+            fastest: (problem == Large::Pa).then(|| srks(PA_SWEEP_FASTEST, 4)),
+            prefix_pcg: prefix.map(|_| run("pcg", "x/pcg-sweep.h5", 5)),
+            sweep: DELTA_SWEEP
+                .iter()
+                .zip(10..)
+                .map(|(d, seed)| (*d, srks(d, seed)))
+                .collect(),
+            shared: false,
+            paper_delta: delta,
+        }
+    }
+
+    /// Every section in full mode from fixed runs, by step name (and `header`).
+    fn render_all(paper: &Paper) -> Vec<(&'static str, String)> {
+        let meshes: Vec<(&str, Invocation)> = ["p0", "pa", "pb"]
+            .into_iter()
+            .map(|p| (p, run("mesh", p, 0).inv))
+            .collect();
+        let xi_runs: Vec<(&str, RunResult)> = ["3e-2", "1e-3"]
+            .into_iter()
+            .zip(20..)
+            .map(|(xi, seed)| (xi, run("pcg", xi, seed)))
+            .collect();
+        let p0: Vec<RunResult> = ["pcg", "girks", "srks-explicit", "direct"]
+            .into_iter()
+            .zip(30..)
+            .map(|(solver, seed)| run(solver, solver, seed))
+            .collect();
+        let timing: Vec<TimingRuns> = [Large::Pa, Large::Pb]
+            .into_iter()
+            .map(|problem| TimingRuns {
+                problem,
+                pcg: run("pcg", "t/pcg.h5", 40),
+                srks: run("srks-explicit", "t/srks.h5", 41),
+            })
+            .collect();
+        let large = |problem| {
+            let plots = LargePlots {
+                sweep: drawn(),
+                iterations: drawn(),
+            };
+            super::large(paper, &large_runs(paper, problem), plots)
+        };
+        let sections = [Section {
+            name: "pa".into(),
+            quick: false,
+            text: String::new(),
+        }];
+        let machine = Machine {
+            cpu: "cpu".into(),
+            nproc: "2".into(),
+            mem_gib: "1.5".into(),
+            crack: "crack".into(),
+        };
+        vec![
+            ("header", header(paper, &machine, &sections)),
+            ("table1", table1(paper, &meshes)),
+            ("table2", table2(paper, false, &xi_runs)),
+            ("p0", p0_solvers(paper, false, &p0, drawn())),
+            ("pa", large(Large::Pa)),
+            ("pb", large(Large::Pb)),
+            ("timing", super::timing(paper, &timing)),
+        ]
+    }
+
+    /// The numbers written in `text`, digit groups of the paper's style (`240 000`) read as
+    /// one number.
+    fn numbers(text: &str) -> Vec<f64> {
+        let c: Vec<char> = text.chars().collect();
+        let digit = |i: usize| c.get(i).is_some_and(char::is_ascii_digit);
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < c.len() {
+            let starts = digit(i) && (i == 0 || !(c[i - 1].is_alphanumeric() || c[i - 1] == '.'));
+            if !starts {
+                i += 1;
+                continue;
+            }
+            let mut s = String::new();
+            loop {
+                while digit(i) {
+                    s.push(c[i]);
+                    i += 1;
+                }
+                let group =
+                    c.get(i) == Some(&' ') && (1..=3).all(|k| digit(i + k)) && !digit(i + 4);
+                if !group {
+                    break;
+                }
+                i += 1;
+            }
+            if c.get(i) == Some(&'.') && digit(i + 1) {
+                s.push('.');
+                i += 1;
+                while digit(i) {
+                    s.push(c[i]);
+                    i += 1;
+                }
+            }
+            if c.get(i) == Some(&'e')
+                && (digit(i + 1) || (c.get(i + 1) == Some(&'-') && digit(i + 2)))
+            {
+                s.push('e');
+                i += 1;
+                if c[i] == '-' {
+                    s.push('-');
+                    i += 1;
+                }
+                while digit(i) {
+                    s.push(c[i]);
+                    i += 1;
+                }
+            }
+            out.extend(s.parse::<f64>().ok());
+        }
+        out
+    }
+
+    /// Every number of a TOML value, with its dotted path.
+    fn leaves(path: &str, value: &toml::Value, out: &mut Vec<(String, f64)>) {
+        match value {
+            toml::Value::Integer(n) => out.push((path.to_string(), *n as f64)),
+            toml::Value::Float(x) => out.push((path.to_string(), *x)),
+            toml::Value::Array(a) => a.iter().for_each(|v| leaves(path, v, out)),
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    leaves(&p, v, out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The sections where the value at `path` of `data/paper.toml` must appear.
+    fn sections_for(path: &str) -> Vec<&'static str> {
+        let mut s = match path.split('.').next().unwrap_or("") {
+            "lattice" => vec![match path {
+                "lattice.p0" => "p0",
+                "lattice.pa" => "pa",
+                _ => "pb",
+            }],
+            "table1" => vec!["table1"],
+            "table2" => vec!["table2"],
+            "girks" => vec!["p0"],
+            "table3" => vec!["pa"],
+            "table4" => vec!["pb"],
+            other => panic!("no section for [{other}] of {PAPER_TOML}"),
+        };
+        let field = path.rsplit('.').next().unwrap_or("");
+        if matches!(field, "delta" | "time_ratio" | "iteration_ratio") {
+            s.push("timing");
+        }
+        if matches!(
+            path,
+            "table3.systems" | "table4.systems" | "table2.chosen_xi"
+        ) {
+            s.push("header");
+        }
+        s
+    }
+
+    /// The numbers of `toml_text` that do not appear in the sections rendered from it.
+    fn missing(toml_text: &str, rendered: &[(&str, String)]) -> Vec<String> {
+        let table: toml::Value = toml::from_str(toml_text).expect("the paper file is TOML");
+        let mut values = Vec::new();
+        leaves("", &table, &mut values);
+        assert!(values.len() > 50, "the paper file has its numbers");
+        let mut missing = Vec::new();
+        for (path, v) in values {
+            for section in sections_for(&path) {
+                let text = &rendered
+                    .iter()
+                    .find(|(n, _)| *n == section)
+                    .expect("rendered")
+                    .1;
+                if !numbers(text).contains(&v) {
+                    missing.push(format!("{path} = {v} not in section {section}"));
+                }
+            }
+        }
+        missing
+    }
+
+    #[test]
+    fn every_number_of_the_paper_file_is_in_its_section() {
+        let text = std::fs::read_to_string(root().join(PAPER_TOML)).unwrap();
+        let paper = Paper::parse(&text).unwrap_or_else(|e| panic!("{e}"));
+        let missing = missing(&text, &render_all(&paper));
+        assert!(missing.is_empty(), "{missing:#?}");
+    }
+
+    #[test]
+    fn the_sections_take_the_papers_counts_from_the_file() {
+        // Every whole number of the file replaced by one that appears nowhere else: each
+        // must show up where the original did, so none is written in the code.
+        let text = std::fs::read_to_string(root().join(PAPER_TOML)).unwrap();
+        let mut table: toml::Table = toml::from_str(&text).unwrap();
+        let mut next = 90_001;
+        fn renumber(v: &mut toml::Value, next: &mut i64) {
+            match v {
+                toml::Value::Integer(n) => {
+                    *n = *next;
+                    *next += 1;
+                }
+                toml::Value::Array(a) => a.iter_mut().for_each(|v| renumber(v, next)),
+                toml::Value::Table(t) => t.iter_mut().for_each(|(_, v)| renumber(v, next)),
+                _ => {}
+            }
+        }
+        table.iter_mut().for_each(|(_, v)| renumber(v, &mut next));
+        assert!(next > 90_040, "the file has its counts");
+        let changed = toml::to_string(&table).unwrap();
+        let paper = Paper::parse(&changed).unwrap_or_else(|e| panic!("{e}"));
+        let rendered = render_all(&paper);
+        let missing = missing(&changed, &rendered);
+        assert!(missing.is_empty(), "{missing:#?}");
+        // And the original counts are gone (the paper's 69077 PCG iterations on PA).
+        let pa = &rendered.iter().find(|(n, _)| *n == "pa").unwrap().1;
+        assert!(!pa.contains("69077"), "{pa}");
+    }
+
+    #[test]
+    fn the_full_runs_are_as_long_as_the_papers() {
+        let paper = Paper::load().unwrap_or_else(|e| panic!("{e}"));
+        let max_steps = |args: &[&str]| {
+            args.iter()
+                .position(|a| *a == "--max-steps")
+                .and_then(|k| args.get(k + 1)?.parse::<u64>().ok())
+        };
+        let full: &Sizes = &FULL;
+        assert_eq!(
+            max_steps(full.pa),
+            Some(paper.table3.systems),
+            "PA's comparison"
+        );
+        assert_eq!(
+            max_steps(full.pb),
+            Some(paper.table4.systems),
+            "PB's comparison"
+        );
+        for problem in [Large::Pa, Large::Pb] {
+            let d = problem.best(&paper).delta_arg();
+            assert!(
+                DELTA_SWEEP.contains(&d.as_str()),
+                "the sweep runs the paper's δ {d}"
+            );
+        }
     }
 }
