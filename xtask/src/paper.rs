@@ -191,18 +191,6 @@ mod tests {
         std::fs::read_to_string(root().join(PAPER_TOML)).expect("data/paper.toml is readable")
     }
 
-    /// `text` without the first line that sets `key` after the header `[table]`.
-    fn without(text: &str, table: &str, key: &str) -> String {
-        let header = format!("[{table}]");
-        let start = text.find(&header).expect("table present");
-        let rel = text[start..]
-            .find(&format!("\n{key} ="))
-            .expect("key present");
-        let from = start + rel + 1;
-        let to = from + text[from..].find('\n').unwrap_or(text.len() - from);
-        format!("{}{}", &text[..from], &text[to..])
-    }
-
     #[test]
     fn the_paper_file_parses_with_every_value_the_report_needs() {
         let paper = Paper::load().unwrap_or_else(|e| panic!("{e}"));
@@ -211,22 +199,49 @@ mod tests {
         assert_eq!(paper.table2.chosen_size_ratio(), 0.902);
     }
 
+    /// The dotted paths of every value and table in `table`.
+    fn keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+        for (k, v) in table {
+            let path = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            if let toml::Value::Table(t) = v {
+                keys(&path, t, out);
+            }
+            out.push(path);
+        }
+    }
+
+    /// `table` without the value at the dotted `path`.
+    fn without(mut table: toml::Table, path: &str) -> toml::Table {
+        let mut parts: Vec<&str> = path.split('.').collect();
+        let last = parts.pop().expect("a key");
+        let mut t = &mut table;
+        for p in parts {
+            t = t
+                .get_mut(p)
+                .and_then(toml::Value::as_table_mut)
+                .expect("a table");
+        }
+        t.remove(last).expect("the key is there");
+        table
+    }
+
     #[test]
-    fn a_missing_key_is_named_in_the_error() {
-        let text = text();
-        for (table, key) in [
-            ("table3", "srks_ritz_vectors"),
-            ("table4", "delta"),
-            ("table2", "systems"),
-            ("girks", "pcg_iterations"),
-            ("table1.pb", "fill_percent"),
-            ("lattice", "pa"),
-        ] {
-            let err = Paper::parse(&without(&text, table, key))
-                .expect_err("a key was removed, the file must not parse");
+    fn every_missing_key_is_named_in_the_error() {
+        let table: toml::Table = toml::from_str(&text()).unwrap();
+        let mut all = Vec::new();
+        keys("", &table, &mut all);
+        assert!(all.len() > 30, "the file has its keys: {all:?}");
+        for path in all {
+            let cut = toml::to_string(&without(table.clone(), &path)).unwrap();
+            let err = Paper::parse(&cut).expect_err("a key was removed, the file must not parse");
+            let key = path.rsplit('.').next().unwrap();
             assert!(
                 err.contains(key),
-                "error for {table}.{key} does not name it: {err}"
+                "error for {path} does not name it: {err}"
             );
         }
     }
