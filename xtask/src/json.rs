@@ -1,6 +1,6 @@
 //! Reading and editing `crack run --json`'s one-line summaries: flat JSON objects of
-//! numbers, booleans and strings. xtask depends on std only, so this is the little it
-//! needs rather than a JSON library.
+//! numbers, booleans and strings. xtask keeps its dependencies to serde and toml, so
+//! this is the little it needs rather than a JSON library.
 
 /// The raw text of the value under `key` (a string keeps its quotes and escapes).
 pub(crate) fn json_value<'a>(json: &'a str, key: &str) -> Option<&'a str> {
