@@ -431,8 +431,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "other parts of the workspace still have functions over 120 lines; \
-                un-ignore once they are split"]
     fn no_function_is_over_120_lines() {
         let found = long_functions(&source_files(), MAX_FN_LINES).unwrap_or_else(|e| panic!("{e}"));
         let root = root();

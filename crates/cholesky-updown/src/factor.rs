@@ -111,6 +111,9 @@ pub enum UpdownError {
     /// rollback ([`UpdownParams::rollback`] off), and left no usable factor.
     #[error("no valid factor: the last refactorisation or update failed; refactor")]
     NoFactor,
+    /// The symbolic analysis (fill-reducing ordering, elimination tree) failed.
+    #[error(transparent)]
+    Analysis(#[from] ordering::AnalysisError),
     /// faer reported a non-numerical failure (out of memory, index overflow).
     #[error("faer: {0}")]
     Faer(String),
@@ -1008,7 +1011,7 @@ fn analyse(
     row_idx: &[usize],
     ordering: FillOrdering,
 ) -> Result<Analysis, UpdownError> {
-    with_layout(ordering::analyse(n, col_ptr, row_idx, ordering).map_err(UpdownError::Faer)?)
+    with_layout(ordering::analyse(n, col_ptr, row_idx, ordering)?)
 }
 
 /// The parts of `a` the factor keeps, with the supernode layout.

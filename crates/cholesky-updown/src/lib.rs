@@ -81,5 +81,5 @@ mod sweep;
 pub mod synthetic;
 
 pub use factor::{UpdatableCholesky, UpdownError, UpdownParams, UpdownStats};
-pub use ordering::FillOrdering;
+pub use ordering::{AnalysisError, FillOrdering};
 pub use sparse::{CsrMatrix, MatrixError, SymBlock};

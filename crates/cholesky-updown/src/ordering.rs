@@ -48,6 +48,23 @@ use faer::sparse::linalg::cholesky::{
 
 static METIS_LOCK: Mutex<()> = Mutex::new(());
 
+/// Why a symbolic analysis failed.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum AnalysisError {
+    /// faer's symbolic Cholesky failed (index overflow, out of memory).
+    #[error("faer symbolic analysis: {0}")]
+    Faer(String),
+    /// faer chose a simplicial factor although a supernodal one was asked for.
+    #[error("faer returned a simplicial analysis")]
+    Simplicial,
+    /// The compressed graph is too large for METIS's 32-bit indices.
+    #[error("nested dissection: {0} exceeds METIS's 32-bit indices")]
+    MetisIndexOverflow(&'static str),
+    /// METIS failed or returned an invalid permutation.
+    #[error("nested dissection: {0}")]
+    Metis(String),
+}
+
 /// Which fill-reducing ordering to use for a sparse Cholesky factor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FillOrdering {
@@ -124,13 +141,13 @@ pub fn pattern_fingerprint(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> u6
 /// still works, one vertex per column, more slowly).
 ///
 /// # Errors
-/// A message when METIS or faer's analysis fails (index overflow, out of memory).
+/// [`AnalysisError`] when METIS or faer's analysis fails (index overflow, out of memory).
 pub fn analyse(
     n: usize,
     col_ptr: &[usize],
     row_idx: &[usize],
     ordering: FillOrdering,
-) -> Result<Analysis, String> {
+) -> Result<Analysis, AnalysisError> {
     let mut a = match ordering {
         FillOrdering::Amd => symbolic_amd(n, col_ptr, row_idx),
         FillOrdering::NestedDissection => symbolic_nd(n, col_ptr, row_idx),
@@ -141,9 +158,9 @@ pub fn analyse(
                 std::thread::scope(|sc| {
                     let nd = sc.spawn(|| symbolic_nd(n, col_ptr, row_idx));
                     let amd = symbolic_amd(n, col_ptr, row_idx);
-                    let nd = nd
-                        .join()
-                        .unwrap_or_else(|_| Err("nested dissection panicked".into()));
+                    let nd = nd.join().unwrap_or_else(|_| {
+                        Err(AnalysisError::Metis("nested dissection panicked".into()))
+                    });
                     (amd, nd)
                 })
             } else {
@@ -170,15 +187,15 @@ fn params() -> CholeskySymbolicParams<'static> {
     }
 }
 
-fn symbolic_amd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, String> {
+fn symbolic_amd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, AnalysisError> {
     let a = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
     let symbolic =
         factorize_symbolic_cholesky(a, faer::Side::Lower, SymmetricOrdering::Amd, params())
-            .map_err(|e| format!("faer symbolic analysis: {e:?}"))?;
+            .map_err(|e| AnalysisError::Faer(format!("{e:?}")))?;
     finish(symbolic, None, FillOrdering::Amd)
 }
 
-fn symbolic_nd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, String> {
+fn symbolic_nd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysis, AnalysisError> {
     let (fwd, inv) = nested_dissection(n, col_ptr, row_idx)?;
     let perm = faer::perm::PermRef::new_checked(&fwd, &inv, n);
     let a = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
@@ -188,7 +205,7 @@ fn symbolic_nd(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Analysi
         SymmetricOrdering::Custom(perm),
         params(),
     )
-    .map_err(|e| format!("faer symbolic analysis: {e:?}"))?;
+    .map_err(|e| AnalysisError::Faer(format!("{e:?}")))?;
     finish(symbolic, Some((fwd, inv)), FillOrdering::NestedDissection)
 }
 
@@ -198,7 +215,7 @@ fn finish(
     symbolic: SymbolicCholesky<usize>,
     given: Option<(Vec<usize>, Vec<usize>)>,
     used: FillOrdering,
-) -> Result<Analysis, String> {
+) -> Result<Analysis, AnalysisError> {
     let (fwd, inv) = match (symbolic.perm(), given) {
         (Some(p), _) => {
             let (f, i) = p.arrays();
@@ -222,9 +239,9 @@ fn finish(
 }
 
 /// `Σ_j c_j²` over the column counts of a supernodal analysis.
-pub(crate) fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> Result<f64, String> {
+pub(crate) fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> Result<f64, AnalysisError> {
     let faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(s) = symbolic.raw() else {
-        return Err("faer returned a simplicial analysis".into());
+        return Err(AnalysisError::Simplicial);
     };
     let mut flops = 0.0f64;
     for j in 0..s.n_supernodes() {
@@ -257,7 +274,7 @@ pub(crate) fn nested_dissection(
     n: usize,
     col_ptr: &[usize],
     row_idx: &[usize],
-) -> Result<(Vec<usize>, Vec<usize>), String> {
+) -> Result<(Vec<usize>, Vec<usize>), AnalysisError> {
     if n == 0 {
         return Ok((Vec::new(), Vec::new()));
     }
@@ -282,7 +299,7 @@ pub(crate) fn nested_dissection(
     }
     pairs.sort_unstable();
     pairs.dedup();
-    let too_big = |what: &str| format!("nested dissection: {what} exceeds METIS's 32-bit indices");
+    let too_big = AnalysisError::MetisIndexOverflow;
     let mut xadj: Vec<metis_sys::idx_t> = Vec::with_capacity(groups + 1);
     let mut adjncy: Vec<metis_sys::idx_t> = Vec::with_capacity(pairs.len());
     xadj.push(0);
@@ -325,7 +342,9 @@ pub(crate) fn nested_dissection(
             )
         };
         if status != metis_sys::rstatus_et_METIS_OK {
-            return Err(format!("METIS_NodeND failed with status {status}"));
+            return Err(AnalysisError::Metis(format!(
+                "METIS_NodeND failed with status {status}"
+            )));
         }
     }
     // gperm[new] = old group. Expand groups into their indices, in order.
@@ -335,14 +354,18 @@ pub(crate) fn nested_dissection(
         fwd.extend(start[g]..start[g + 1]);
     }
     if fwd.len() != n {
-        return Err("METIS returned an invalid permutation".into());
+        return Err(AnalysisError::Metis(
+            "METIS returned an invalid permutation".into(),
+        ));
     }
     let mut inv = vec![usize::MAX; n];
     for (new, &old) in fwd.iter().enumerate() {
         inv[old] = new;
     }
     if inv.contains(&usize::MAX) {
-        return Err("METIS returned an invalid permutation".into());
+        return Err(AnalysisError::Metis(
+            "METIS returned an invalid permutation".into(),
+        ));
     }
     Ok((fwd, inv))
 }

@@ -259,27 +259,14 @@ fn sweep<const R: usize, const FWD: bool>(
             ranges.push((first, last - first));
             backup.extend_from_slice(&values[first..last]);
         }
-        // panel[q·ld + t]: term q at local row t (t < ncols: row begin + t; else
-        // pattern[t − ncols]). Rows above j0 are not used.
-        for q in 0..R {
-            let pq = &mut panel[q * ld..(q + 1) * ld];
-            for t in j0..ncols {
-                pq[t] = w[(begin + t) * R + q];
-            }
-            for (p, &i) in pq[ncols..].iter_mut().zip(pattern) {
-                *p = w[i * R + q];
-            }
-        }
-        for t in j0..ncols {
-            w[(begin + t) * R..(begin + t + 1) * R].fill(0.0);
-        }
-        if FWD {
-            let py = &mut panel[R * ld..(R + 1) * ld];
-            py[j0..ncols].copy_from_slice(&y[begin + j0..end]);
-            for (p, &i) in py[ncols..].iter_mut().zip(pattern) {
-                *p = y[i];
-            }
-        }
+        let rows = PanelRows {
+            begin,
+            ncols,
+            j0,
+            ld,
+            pattern,
+        };
+        gather::<R, FWD>(&rows, panel, w, y);
         let block = &mut values[base..last];
         let panel = &mut panel[..slots * ld];
         let mut result = Ok(());
@@ -322,19 +309,7 @@ fn sweep<const R: usize, const FWD: bool>(
             c0 = c1;
         }
         // Scatter the pattern rows back (also on failure: the caller then clears `w`).
-        for q in 0..R {
-            let pq = &panel[q * ld..(q + 1) * ld];
-            for (&p, &i) in pq[ncols..].iter().zip(pattern) {
-                w[i * R + q] = p;
-            }
-        }
-        if FWD {
-            let py = &panel[R * ld..(R + 1) * ld];
-            y[begin + j0..end].copy_from_slice(&py[j0..ncols]);
-            for (&p, &i) in py[ncols..].iter().zip(pattern) {
-                y[i] = p;
-            }
-        }
+        scatter::<R, FWD>(&rows, panel, w, y);
         result?;
         match pattern.first() {
             Some(&next) => j = next,
@@ -342,6 +317,84 @@ fn sweep<const R: usize, const FWD: bool>(
         }
     }
     Ok(out)
+}
+
+/// The rows of one supernode's panel in [`sweep`]: local row `t < ncols` is row
+/// `begin + t`, local row `t ≥ ncols` is `pattern[t − ncols]`; rows above `j0` are unused.
+struct PanelRows<'a> {
+    begin: usize,
+    ncols: usize,
+    j0: usize,
+    ld: usize,
+    pattern: &'a [usize],
+}
+
+/// Gathers the `R` update vectors (and, with `FWD`, the right-hand side) onto the panel,
+/// `panel[q·ld + t]` = term `q` at local row `t`, and clears the supernode's own rows of
+/// `w`, which the sweep consumes.
+fn gather<const R: usize, const FWD: bool>(
+    rows: &PanelRows,
+    panel: &mut [f64],
+    w: &mut [f64],
+    y: &[f64],
+) {
+    let PanelRows {
+        begin,
+        ncols,
+        j0,
+        ld,
+        pattern,
+    } = *rows;
+    for q in 0..R {
+        let pq = &mut panel[q * ld..(q + 1) * ld];
+        for t in j0..ncols {
+            pq[t] = w[(begin + t) * R + q];
+        }
+        for (p, &i) in pq[ncols..].iter_mut().zip(pattern) {
+            *p = w[i * R + q];
+        }
+    }
+    for t in j0..ncols {
+        w[(begin + t) * R..(begin + t + 1) * R].fill(0.0);
+    }
+    if FWD {
+        let py = &mut panel[R * ld..(R + 1) * ld];
+        py[j0..ncols].copy_from_slice(&y[begin + j0..begin + ncols]);
+        for (p, &i) in py[ncols..].iter_mut().zip(pattern) {
+            *p = y[i];
+        }
+    }
+}
+
+/// Scatters the panel's pattern rows back into `w` (and, with `FWD`, the supernode's and
+/// the pattern's rows into `y`): the inverse of [`gather`] for the rows the sweep still
+/// has to visit.
+fn scatter<const R: usize, const FWD: bool>(
+    rows: &PanelRows,
+    panel: &[f64],
+    w: &mut [f64],
+    y: &mut [f64],
+) {
+    let PanelRows {
+        begin,
+        ncols,
+        j0,
+        ld,
+        pattern,
+    } = *rows;
+    for q in 0..R {
+        let pq = &panel[q * ld..(q + 1) * ld];
+        for (&p, &i) in pq[ncols..].iter().zip(pattern) {
+            w[i * R + q] = p;
+        }
+    }
+    if FWD {
+        let py = &panel[R * ld..(R + 1) * ld];
+        y[begin + j0..begin + ncols].copy_from_slice(&py[j0..ncols]);
+        for (&p, &i) in py[ncols..].iter().zip(pattern) {
+            y[i] = p;
+        }
+    }
 }
 
 /// The new diagonal of local column `jj` (written into `block`) and what the column

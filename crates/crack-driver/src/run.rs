@@ -225,10 +225,10 @@ fn factor_summaries(k: &CsrMatrix) -> Result<Vec<FactorSummary>, DriverError> {
         .into_iter()
         .map(|ordering| {
             let t = Instant::now();
-            let e = krylov_recycle::auto::estimate_factor(k, ordering).map_err(|message| {
+            let e = krylov_recycle::auto::estimate_factor(k, ordering).map_err(|e| {
                 DriverError::Analysis {
                     ordering: ordering.to_string(),
-                    message,
+                    message: e.to_string(),
                 }
             })?;
             Ok(FactorSummary {

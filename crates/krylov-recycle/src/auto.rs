@@ -52,7 +52,7 @@ use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use crate::params::AutoParams;
 use crate::params::{Params, Strategy};
 use cholesky_updown::CsrMatrix;
-use cholesky_updown::ordering::{Analysis, FillOrdering};
+use cholesky_updown::ordering::{Analysis, AnalysisError, FillOrdering};
 
 /// What the symbolic analysis says about the Cholesky factor of a pattern.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -71,8 +71,11 @@ pub struct FactorEstimate {
 /// [`cholesky_updown::ordering`]).
 ///
 /// # Errors
-/// A message when METIS or faer's analysis fails (index overflow, out of memory).
-pub fn estimate_factor(k: &CsrMatrix, ordering: FillOrdering) -> Result<FactorEstimate, String> {
+/// [`AnalysisError`] when METIS or faer's analysis fails (index overflow, out of memory).
+pub fn estimate_factor(
+    k: &CsrMatrix,
+    ordering: FillOrdering,
+) -> Result<FactorEstimate, AnalysisError> {
     estimate_with_analysis(k, ordering).map(|(e, _)| e)
 }
 
@@ -80,14 +83,14 @@ pub fn estimate_factor(k: &CsrMatrix, ordering: FillOrdering) -> Result<FactorEs
 fn estimate_with_analysis(
     k: &CsrMatrix,
     ordering: FillOrdering,
-) -> Result<(FactorEstimate, Analysis), String> {
+) -> Result<(FactorEstimate, Analysis), AnalysisError> {
     let n = k.nrows;
     // A symmetric pattern: the CSR rows are the columns of the same matrix.
     let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
     let a = cholesky_updown::ordering::analyse(n, &k.row_ptr, &row_idx, ordering)?;
     let len_val = a.symbolic.len_val();
     let SymbolicCholeskyRaw::Supernodal(s) = a.symbolic.raw() else {
-        return Err("faer returned a simplicial analysis".into());
+        return Err(AnalysisError::Simplicial);
     };
     let (mut nnz_l, mut idx) = (0usize, 0usize);
     for j in 0..s.n_supernodes() {
