@@ -5,7 +5,20 @@
 //! explicit zeros), so [`CsrMatrix::add_sym_block`] updates values in place and refuses
 //! entries outside the pattern. Symmetric matrices store both triangles: the kernels
 //! (SpMV) use the full matrix; the incomplete Cholesky reads the upper part of each row
-//! (equivalently the lower part of each column).
+//! (equivalently the lower part of each column), and [`UpdatableCholesky`] reads the
+//! same arrays as the lower triangle of the CSC view.
+//!
+//! # Commentary
+//! These two types are the one matrix type and the one change type of the lattice-crack
+//! workspace: the beam assembly writes them, the Krylov sequence solvers and this crate's
+//! factor read them, with no conversion in between. They live here, at the bottom of the
+//! dependency graph, because the factor update is the first consumer of the pair. sprs's
+//! `CsMatI` was not chosen as the shared type because a change on a fixed pattern is not
+//! one of its operations, and the solvers' kernels index the three arrays directly with
+//! `u32` columns; [`CsrMatrix::to_sprs`] and `From<&sprs::CsMatI>` convert for users of
+//! sprs.
+//!
+//! [`UpdatableCholesky`]: crate::UpdatableCholesky
 
 /// Why matrix data were rejected or a change could not be applied.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]

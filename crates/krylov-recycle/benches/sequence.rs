@@ -1,4 +1,7 @@
-//! Timings, not assertions: `cargo test -p krylov-recycle --test timing -- --ignored --nocapture`.
+//! Whole-operation timings printed to stderr: the IC(ξ) build and apply on two 240 000-row
+//! matrices, and a 20-system sequence per strategy on a 120 000-row lattice, with one and
+//! two threads. `cargo bench -p krylov-recycle --bench sequence`.
+#[path = "../tests/common/mod.rs"]
 mod common;
 
 use std::time::Instant;
@@ -6,8 +9,6 @@ use std::time::Instant;
 use common::*;
 use krylov_recycle::{IcParams, IncompleteCholesky, Params, SequenceSolver, Strategy};
 
-#[test]
-#[ignore]
 fn ic_build_240k() {
     for (name, k) in [
         ("5-point Laplacian 490x490", laplace2d(490, 490)),
@@ -40,8 +41,6 @@ fn ic_build_240k() {
     }
 }
 
-#[test]
-#[ignore]
 fn sample_sequence_per_strategy() {
     let (k0, edges) = lattice(200, 200, 1, 3);
     let f = random_vec(k0.nrows, 4);
@@ -92,4 +91,9 @@ fn sample_sequence_per_strategy() {
             );
         }
     }
+}
+
+fn main() {
+    ic_build_240k();
+    sample_sequence_per_strategy();
 }
