@@ -29,8 +29,8 @@ fn lattice() -> Network2d {
     synthetic::spring_network_2d(side(), side(), 2009)
 }
 
-/// Interior beams (6 × 6 blocks) spread over the lattice, chosen by a fixed stride.
-fn beams(lat: &Network2d, count: usize) -> Vec<usize> {
+/// Interior springs (6 × 6 blocks) spread over the network, chosen by a fixed stride.
+fn springs(lat: &Network2d, count: usize) -> Vec<usize> {
     let six: Vec<usize> = (0..lat.elements.len())
         .filter(|&e| lat.elements[e].dofs.len() == 6)
         .collect();
@@ -74,9 +74,9 @@ fn bench(c: &mut Criterion) {
             chol.solve_in_place(&mut x).unwrap();
         })
     });
-    let list = beams(&lat, 997);
-    // One beam's dofs at a time, cycling through the list: the forward reach depends on
-    // where the beam sits in the tree.
+    let list = springs(&lat, 997);
+    // One spring's dofs at a time, cycling through the list: the forward reach depends on
+    // where the spring sits in the tree.
     let values: Vec<f64> = (0..6).map(|i| 1.0 + i as f64).collect();
     let mut next = 0;
     g.bench_function("solve_sparse (6 dofs of one spring)", |bch| {
@@ -87,7 +87,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     let mut next = 0;
-    g.bench_function("update (one beam removal, rank 3)", |bch| {
+    g.bench_function("update (one spring removal, rank 3)", |bch| {
         bch.iter_custom(|iters| {
             let mut total = Duration::ZERO;
             for _ in 0..iters {
@@ -97,7 +97,7 @@ fn bench(c: &mut Criterion) {
                 let t0 = Instant::now();
                 chol.update(&removal).unwrap();
                 total += t0.elapsed();
-                // Put the beam back (untimed) so the matrix stays K⁰.
+                // Put the spring back (untimed) so the matrix stays K⁰.
                 chol.update(e).unwrap();
             }
             total
@@ -154,12 +154,12 @@ fn summary(lat: &Network2d) {
         t_ref.push(time(|| fresh.refactor(&k).unwrap()).1);
     }
     // Interleaved, so the three see the same machine load; the sparse solve takes the
-    // dofs of a different beam each time.
+    // dofs of a different spring each time.
     let (mut xf, mut xs) = (b.clone(), b.clone());
     let mut own_vs_faer = 0.0f64;
     let values: Vec<f64> = (0..6).map(|i| 1.0 + i as f64).collect();
     let mut cpu: [Vec<f64>; 3] = Default::default();
-    for &e in &beams(lat, SOLVE_ROUNDS) {
+    for &e in &springs(lat, SOLVE_ROUNDS) {
         xf.copy_from_slice(&b);
         let ((), dt, c) = time_cpu(|| chol.solve_in_place_faer(&mut xf).unwrap());
         t_faer.push(dt);
@@ -182,7 +182,7 @@ fn summary(lat: &Network2d) {
     let mut u = b.clone();
     chol.solve_in_place(&mut u).unwrap();
     let mut skipped = 0;
-    for &e in &beams(lat, 100) {
+    for &e in &springs(lat, 100) {
         let removal = synthetic::removal(&lat.elements[e]);
         let (r, dt) = time(|| chol.update(&removal));
         match r {

@@ -35,6 +35,9 @@ pub enum SolveError {
     /// [`CsrMatrix::validate`](crate::CsrMatrix::validate)).
     #[error("invalid matrix K: {0}")]
     InvalidMatrix(MatrixError),
+    /// A parameter of the solve is out of range (see [`ParamError`]).
+    #[error("invalid parameter: {0}")]
+    InvalidParameter(#[from] ParamError),
     /// `max_iter` was reached. `solution` is the last iterate, `rel_residual` its true
     /// `‖f − K u‖ / ‖f‖`.
     #[error("no convergence after {iterations} iterations (relative residual {rel_residual:e})")]

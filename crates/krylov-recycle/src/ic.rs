@@ -143,7 +143,8 @@ impl IncompleteCholesky {
     /// `A(j:n, j)ᵀ`, is read).
     ///
     /// # Errors
-    /// [`SolveError::DimensionMismatch`] for a non-square matrix,
+    /// [`SolveError::InvalidParameter`] for parameters out of range
+    /// ([`IcParams::validate`]), [`SolveError::DimensionMismatch`] for a non-square matrix,
     /// [`SolveError::NonFinite`] for a NaN/inf entry, [`SolveError::NotPositiveDefinite`]
     /// when every shift of `max_attempts` failed (e.g. a non-positive diagonal).
     ///
@@ -154,6 +155,7 @@ impl IncompleteCholesky {
     /// assert_eq!(l.diagonal(), &[2.0, 2.0]);
     /// ```
     pub fn new(a: &CsrMatrix, params: &IcParams) -> Result<Self, SolveError> {
+        params.validate()?;
         if a.nrows != a.ncols {
             return Err(SolveError::DimensionMismatch {
                 what: "K columns",

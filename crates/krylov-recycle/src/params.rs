@@ -10,7 +10,7 @@ use crate::error::ParamError;
 use cholesky_updown::ordering::FillOrdering;
 
 /// `Ok` when `ok`, otherwise the error naming the real parameter `name`.
-fn real(
+pub(crate) fn real(
     name: &'static str,
     value: f64,
     expected: &'static str,
@@ -28,7 +28,7 @@ fn real(
 }
 
 /// `Ok` when `ok`, otherwise the error naming the count `name`.
-fn count(
+pub(crate) fn count(
     name: &'static str,
     value: usize,
     expected: &'static str,

@@ -32,10 +32,11 @@
 
 use std::time::Instant;
 
+use crate::error::ParamError;
 use crate::error::SolveError;
 use crate::kernels::{Exec, positive};
 use crate::op::{LinOp, Precond};
-use crate::params::{Params, SolveInfo, StopRule};
+use crate::params::{Params, SolveInfo, StopRule, count, real};
 pub(crate) use crate::reortho::DirStore;
 use crate::ritz::ritz_values;
 use crate::strategy::{Context, SequenceStrategy, System};
@@ -404,6 +405,35 @@ impl Default for PcgParams {
     }
 }
 
+impl PcgParams {
+    /// Checks the ranges: `0 < tol < 1`, `max_iter ≥ 1`, `threads ≥ 1` (NaN never passes).
+    ///
+    /// ```
+    /// use krylov_recycle::PcgParams;
+    /// assert!(PcgParams::default().validate().is_ok());
+    /// let e = PcgParams { tol: f64::NAN, ..PcgParams::default() }.validate().unwrap_err();
+    /// assert_eq!(e.name(), "tol");
+    /// ```
+    ///
+    /// # Errors
+    /// [`ParamError`] naming the first field out of range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        real(
+            "tol",
+            self.tol,
+            "0 < tol < 1",
+            self.tol > 0.0 && self.tol < 1.0,
+        )?;
+        count(
+            "max_iter",
+            self.max_iter,
+            "max_iter >= 1",
+            self.max_iter >= 1,
+        )?;
+        count("threads", self.threads, "threads >= 1", self.threads >= 1)
+    }
+}
+
 impl From<&Params> for PcgParams {
     /// The fields of the sequence solver's parameters that PCG uses.
     fn from(p: &Params) -> Self {
@@ -420,6 +450,7 @@ impl From<&Params> for PcgParams {
 /// Preconditioned CG (Algorithm 1) on any operator and preconditioner.
 ///
 /// # Errors
+/// [`SolveError::InvalidParameter`] ([`PcgParams::validate`]),
 /// [`SolveError::DimensionMismatch`], [`SolveError::NonFinite`] (in `f` or `u`),
 /// [`SolveError::Breakdown`] when `(ω, Kω) ≤ 0`, [`SolveError::NoConvergence`] with the
 /// last iterate.
@@ -439,6 +470,7 @@ pub fn pcg(
     params: &PcgParams,
     ws: &mut CgWorkspace,
 ) -> Result<SolveInfo, SolveError> {
+    params.validate()?;
     let n = op.nrows();
     check_vec("f", f, n)?;
     if u.len() != n {

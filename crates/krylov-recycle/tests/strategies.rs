@@ -689,3 +689,84 @@ fn a_rebuilt_preconditioner_is_certified_only_with_its_own_estimate() {
         }
     }
 }
+
+/// The generic PCG and the IC(ξ) factor check their own parameters: a NaN or
+/// out-of-range value is an error naming it, before any arithmetic.
+#[test]
+fn pcg_and_ic_refuse_parameters_out_of_range() {
+    use krylov_recycle::{IcParams, IncompleteCholesky};
+    let a = CsrMatrix::from_triplets(2, 2, &[(0, 0, 4.0), (0, 1, 1.0), (1, 0, 1.0), (1, 1, 3.0)]);
+    let f = vec![1.0, 2.0];
+    for (params, name) in [
+        (
+            PcgParams {
+                tol: 2.0,
+                ..PcgParams::default()
+            },
+            "tol",
+        ),
+        (
+            PcgParams {
+                tol: f64::NAN,
+                ..PcgParams::default()
+            },
+            "tol",
+        ),
+        (
+            PcgParams {
+                max_iter: 0,
+                ..PcgParams::default()
+            },
+            "max_iter",
+        ),
+        (
+            PcgParams {
+                threads: 0,
+                ..PcgParams::default()
+            },
+            "threads",
+        ),
+    ] {
+        let mut u = vec![0.0; 2];
+        match pcg(
+            &a,
+            &IdentityPrecond,
+            &f,
+            &mut u,
+            &params,
+            &mut CgWorkspace::new(2),
+        ) {
+            Err(SolveError::InvalidParameter(e)) => assert_eq!(e.name(), name),
+            other => panic!("{name}: expected InvalidParameter, got {other:?}"),
+        }
+        assert_eq!(u, [0.0, 0.0], "{name}: u was touched");
+    }
+    for (params, name) in [
+        (
+            IcParams {
+                xi: -1.0,
+                ..IcParams::default()
+            },
+            "xi",
+        ),
+        (
+            IcParams {
+                xi: f64::NAN,
+                ..IcParams::default()
+            },
+            "xi",
+        ),
+        (
+            IcParams {
+                max_attempts: 0,
+                ..IcParams::default()
+            },
+            "max_attempts",
+        ),
+    ] {
+        match IncompleteCholesky::new(&a, &params) {
+            Err(SolveError::InvalidParameter(e)) => assert_eq!(e.name(), name),
+            other => panic!("{name}: expected InvalidParameter, got {other:?}"),
+        }
+    }
+}
