@@ -27,23 +27,16 @@
 //! 3. **IC refresh.** IC(ξ) is rebuilt on the next system when a system needs more than
 //!    `ic_grow` times the iterations of the first system solved with the current factor.
 //!
-//! # Measurements
-//! `cargo test -p krylov-recycle --test adaptive -- --ignored --nocapture measure`: a
-//! 7 200-dof synthetic beam lattice, 60 systems, a crack growing by one cell per system
-//! plus one random removal (179 removals), `tol = 1e-8`, ξ = 1e-3, δ = 1e-7 (the first
-//! selection keeps 3 Ritz vectors). Total iterations: PCG 4 002, SRKS 3 750, explicit
-//! SRKS 3 749 (23 on the first system, 96 on the last: the IC factor of `K⁰` ages as the
-//! crack opens). Adaptive, one rule at a time: Ritz refresh only 2 060, IC rebuild only
-//! 1 827, Fischer only 3 733; **defaults (Ritz + IC, no Fischer) 1 332**, last system 17
-//! iterations with 35 recycled vectors, wall time about 0.6 of explicit SRKS. Variations
-//! of the defaults: `ic_grow = 2` 2 060 (never triggers once the Ritz rule runs),
-//! `grow = 1.2` 1 620, `max_total = 64` 1 306, `per_refresh = 8` 1 254,
-//! `refresh_delta` 0.1 / 1e-5: 1 325 / 1 429, Fischer `m = 4` / 8: 1 533 / 1 361 —
-//! differences of ±10 % between the rules' settings are within what the timing of the
-//! triggers alone changes, so only the ranking is meaningful.
+//! # Why these rules
+//! The Ritz refresh and the IC rebuild each address one way the recycled state ages along
+//! a crack run: new slow modes appear where the crack opens (the Ritz rule), and the
+//! IC(ξ) factor of `K⁰` drifts away from `K^k` (the IC rule). The tests
+//! (`tests/adaptive.rs`) check each rule's contract on a growing crack against a direct
+//! solve.
 //!
-//! Why the Fischer space does not help here: projecting the previous solutions leaves a
-//! relative energy error of 5–18 % (the crack redistributes the load), and the projection,
+//! Why the Fischer space does not help on fracture sequences: projecting the previous
+//! solutions leaves a relative energy error of 5–18 % (the crack redistributes the load),
+//! and the projection,
 //! energy-optimal, *raises* the residual (median `|g₀| = 3.7·|f|`); the stop test is on
 //! `|g|`, so the decade gained in energy is mostly lost. It stays available
 //! (`AdaptiveParams::fischer`) for sequences with slowly varying solutions.

@@ -209,7 +209,7 @@ pub struct AutoParams {
     /// Number of systems the factorisation is amortised over. Default `100`.
     pub expected_systems: usize,
     /// Iterations assumed per deflated Krylov solve. Default `None`: `4·n^{1/4}`
-    /// (measured on the synthetic beam lattices, see [`crate::auto`]).
+    /// (see [`crate::auto`]).
     pub krylov_iterations: Option<f64>,
     /// Krylov is chosen within the memory budget only when its estimated cost is below
     /// `direct_bias` times the direct one. Default `1.0`.
