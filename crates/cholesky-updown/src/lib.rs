@@ -55,7 +55,8 @@
 //!   B[a, b]` on a set of dofs `d`). These are the matrix and change types of the whole
 //!   lattice-crack workspace: the assembly writes them, the Krylov solvers and this factor
 //!   read them.
-//! - [`UpdatableCholesky`]: factor, [`update`](UpdatableCholesky::update),
+//! - [`factor`]: [`UpdatableCholesky`] (the algorithm, its contract and commentary in the
+//!   module doc): factor, [`update`](UpdatableCholesky::update),
 //!   [`refactor`](UpdatableCholesky::refactor), full and sparse right-hand-side solves;
 //!   [`UpdownParams`] its tolerances, [`UpdownError`] its failures, [`UpdownStats`] its
 //!   counters.
@@ -73,7 +74,7 @@
 
 pub mod simd;
 
-mod factor;
+pub mod factor;
 pub mod ordering;
 mod solve;
 pub mod sparse;
