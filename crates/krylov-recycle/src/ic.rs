@@ -49,6 +49,7 @@
 use crate::error::{ParamError, SolveError};
 use crate::kernels::positive;
 use crate::op::Precond;
+use crate::params::{count, real};
 use cholesky_updown::CsrMatrix;
 use cholesky_updown::simd::prefetch_entries;
 
@@ -91,17 +92,6 @@ impl IcParams {
     /// # Errors
     /// [`ParamError`] for the first field out of range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let real = |name, value: f64, expected, ok| {
-            if ok {
-                Ok(())
-            } else {
-                Err(ParamError::Real {
-                    name,
-                    value,
-                    expected,
-                })
-            }
-        };
         real(
             "xi",
             self.xi,
@@ -114,14 +104,12 @@ impl IcParams {
             "finite initial_shift > 0",
             self.initial_shift.is_finite() && self.initial_shift > 0.0,
         )?;
-        if self.max_attempts == 0 {
-            return Err(ParamError::Count {
-                name: "max_attempts",
-                value: 0,
-                expected: "max_attempts >= 1",
-            });
-        }
-        Ok(())
+        count(
+            "max_attempts",
+            self.max_attempts,
+            "max_attempts >= 1",
+            self.max_attempts >= 1,
+        )
     }
 }
 
