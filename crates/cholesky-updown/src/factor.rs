@@ -114,6 +114,10 @@ pub enum UpdownError {
     /// The symbolic analysis (fill-reducing ordering, elimination tree) failed.
     #[error(transparent)]
     Analysis(#[from] ordering::AnalysisError),
+    /// An allocation of the factor failed: `bytes` is what was asked for (the process's
+    /// limit, `RLIMIT_AS` or a cgroup's `memory.max`, or the machine's memory is smaller).
+    #[error("cannot allocate {bytes} bytes ({:.2} GiB) for {what}", *bytes as f64 / (1u64 << 30) as f64)]
+    OutOfMemory { bytes: u64, what: &'static str },
     /// faer reported a non-numerical failure (out of memory, index overflow).
     #[error("faer: {0}")]
     Faer(String),
@@ -247,6 +251,19 @@ impl std::fmt::Debug for UpdatableCholesky {
     }
 }
 
+/// `len` zeros, or [`UpdownError::OutOfMemory`] naming `what` instead of aborting the
+/// process when the allocation fails.
+fn zeroed(len: usize, what: &'static str) -> Result<Vec<f64>, UpdownError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)
+        .map_err(|_| UpdownError::OutOfMemory {
+            bytes: (len as u64).saturating_mul(8),
+            what,
+        })?;
+    v.resize(len, 0.0);
+    Ok(v)
+}
+
 fn faer_err(e: impl std::fmt::Debug) -> UpdownError {
     UpdownError::Faer(format!("{e:?}"))
 }
@@ -357,7 +374,7 @@ impl UpdatableCholesky {
         let mut this = Self {
             n: k.nrows,
             params,
-            values: vec![0.0; symbolic.len_val()],
+            values: zeroed(symbolic.len_val(), "the factor's values")?,
             mem: MemBuffer::new(StackReq::EMPTY),
             symbolic,
             layout,
@@ -392,7 +409,10 @@ impl UpdatableCholesky {
                 .factorize_numeric_llt_scratch::<f64>(self.par(), Default::default()),
             self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]);
-        self.mem = MemBuffer::try_new(req).map_err(faer_err)?;
+        self.mem = MemBuffer::try_new(req).map_err(|_| UpdownError::OutOfMemory {
+            bytes: req.size_bytes() as u64,
+            what: "the factorisation's workspace",
+        })?;
         self.scratch.w.clear();
         self.work = solve::Work::new(self.supernodal(), &self.layout, self.params.threads);
         Ok(())
@@ -488,7 +508,8 @@ impl UpdatableCholesky {
             self.perm_fwd = fwd;
             self.perm_inv = inv;
             self.ordering_used = used;
-            self.values = vec![0.0; self.symbolic.len_val()];
+            self.values = Vec::new(); // the old factor's memory first
+            self.values = zeroed(self.symbolic.len_val(), "the factor's values")?;
             self.alloc_workspace()?;
             symbolic_seconds = t0.elapsed().as_secs_f64();
         }

@@ -80,6 +80,18 @@ pub enum DriverError {
         /// The solver's error.
         source: SolveError,
     },
+    /// A factor did not fit in the memory this process may use.
+    #[error(
+        "{context}: {source}; the process may not use that much memory (RLIMIT_AS, the \
+         cgroup's memory.max or the machine's memory): use `--solver srks-adaptive`, which \
+         keeps no factor, or fewer cells (`--cells`)"
+    )]
+    OutOfMemory {
+        /// What was being solved or built.
+        context: String,
+        /// The solver's error, [`SolveError::OutOfMemory`].
+        source: SolveError,
+    },
     /// The symbolic analysis of the Cholesky factor failed.
     #[error("symbolic analysis ({ordering}): {message}")]
     Analysis {
@@ -123,9 +135,13 @@ pub enum DriverError {
 }
 
 impl DriverError {
-    /// A [`DriverError::Solver`] with its context.
+    /// A [`DriverError::Solver`] with its context ([`DriverError::OutOfMemory`] when a
+    /// factor could not be allocated).
     pub(crate) fn solver(context: impl Into<String>) -> impl FnOnce(SolveError) -> Self {
         let context = context.into();
-        move |source| Self::Solver { context, source }
+        move |source| match source {
+            SolveError::OutOfMemory { .. } => Self::OutOfMemory { context, source },
+            source => Self::Solver { context, source },
+        }
     }
 }

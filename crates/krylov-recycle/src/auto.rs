@@ -11,8 +11,8 @@
 //!
 //! 1. **Memory.** The factor needs `8·len_val` bytes of values (faer stores the dense
 //!    supernode blocks, `len_val ≥ nnz(L)`) plus `8·Σ h` bytes of row indices; if that
-//!    exceeds the budget (`AutoParams::memory_budget`, default half of `MemTotal` in
-//!    `/proc/meminfo`, 8 GiB if unreadable), Krylov is chosen.
+//!    exceeds the budget (`AutoParams::memory_budget`, by default what this process may
+//!    really allocate, [`default_memory_budget`]), Krylov is chosen.
 //! 2. **Cost** (seconds per system, over `S = AutoParams::expected_systems` systems),
 //!    from two machine constants of `AutoParams`: the dense rate of the numeric
 //!    factorisation `F` (`factor_rate`, multiply-adds per second) and the memory
@@ -108,16 +108,96 @@ fn estimate_with_analysis(
     Ok((estimate, a))
 }
 
-/// Half of `MemTotal` from `/proc/meminfo`, or 8 GiB.
+/// Address space kept out of the factor's budget under `RLIMIT_AS`: faer's dense kernels
+/// reserve a workspace of up to 1 GiB per thread on first use, which counts against an
+/// address-space limit although most of it is never touched.
+pub const DENSE_KERNEL_RESERVE: u64 = 1 << 30;
+
+/// The texts [`memory_budget`] reads: each `None` when the file does not exist.
+#[derive(Debug, Clone, Default)]
+pub struct MemorySources {
+    /// `/proc/meminfo`.
+    pub meminfo: Option<String>,
+    /// The cgroup's limit: `memory.max` (v2, `max` when unlimited) or
+    /// `memory.limit_in_bytes` (v1).
+    pub cgroup_max: Option<String>,
+    /// The cgroup's current use: `memory.current` (v2) or `memory.usage_in_bytes` (v1).
+    pub cgroup_current: Option<String>,
+    /// `/proc/self/limits` (the `Max address space` row is `RLIMIT_AS`).
+    pub limits: Option<String>,
+    /// `/proc/self/status` (`VmSize`: the address space already in use).
+    pub status: Option<String>,
+}
+
+impl MemorySources {
+    /// The files of this process and machine.
+    pub fn read() -> Self {
+        let read = |p: &str| std::fs::read_to_string(p).ok();
+        Self {
+            meminfo: read("/proc/meminfo"),
+            cgroup_max: read("/sys/fs/cgroup/memory.max")
+                .or_else(|| read("/sys/fs/cgroup/memory/memory.limit_in_bytes")),
+            cgroup_current: read("/sys/fs/cgroup/memory.current")
+                .or_else(|| read("/sys/fs/cgroup/memory/memory.usage_in_bytes")),
+            limits: read("/proc/self/limits"),
+            status: read("/proc/self/status"),
+        }
+    }
+}
+
+/// The memory a factor may take in this process: [`memory_budget`] of
+/// [`MemorySources::read`].
 pub fn default_memory_budget() -> u64 {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find_map(|l| l.strip_prefix("MemTotal:"))
-                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+    memory_budget(&MemorySources::read())
+}
+
+/// The smallest of: half of `MemTotal`; `MemAvailable`; the cgroup's `memory.max` less
+/// its current use; and, under an address-space limit (`RLIMIT_AS`, as `prlimit --as`
+/// or `ulimit -v` set), the limit less the address space in use (`VmSize`) and
+/// [`DENSE_KERNEL_RESERVE`]. 8 GiB when none of them can be read.
+///
+/// ```
+/// use krylov_recycle::auto::{memory_budget, MemorySources, DENSE_KERNEL_RESERVE};
+/// let src = MemorySources {
+///     meminfo: Some("MemTotal: 25165824 kB\nMemAvailable: 20971520 kB\n".into()),
+///     limits: Some("Max address space  5368709120  5368709120  bytes\n".into()),
+///     status: Some("VmSize:  1048576 kB\n".into()),
+///     ..MemorySources::default()
+/// };
+/// // 5 GiB of address space, 1 GiB already in use, 1 GiB kept for dense kernels.
+/// assert_eq!(memory_budget(&src), (5u64 << 30) - (1 << 30) - DENSE_KERNEL_RESERVE);
+/// ```
+pub fn memory_budget(src: &MemorySources) -> u64 {
+    let kb_field = |text: &Option<String>, key: &str| {
+        text.as_deref()?.lines().find_map(|l| {
+            let v = l.strip_prefix(key)?.trim().trim_end_matches("kB").trim();
+            v.parse::<u64>().ok().map(|kb| kb.saturating_mul(1024))
         })
-        .map_or(8 << 30, |kb| kb * 1024 / 2)
+    };
+    let bytes = |text: &Option<String>| text.as_deref()?.trim().parse::<u64>().ok();
+    let mut limits = Vec::new();
+    if let Some(total) = kb_field(&src.meminfo, "MemTotal:") {
+        limits.push(total / 2);
+    }
+    limits.extend(kb_field(&src.meminfo, "MemAvailable:"));
+    if let Some(max) = bytes(&src.cgroup_max) {
+        limits.push(max.saturating_sub(bytes(&src.cgroup_current).unwrap_or(0)));
+    }
+    let address_space = src.limits.as_deref().and_then(|t| {
+        let row = t
+            .lines()
+            .find_map(|l| l.strip_prefix("Max address space"))?;
+        row.split_whitespace().next()?.parse::<u64>().ok()
+    });
+    if let Some(limit) = address_space {
+        let used = kb_field(&src.status, "VmSize:").unwrap_or(0);
+        limits.push(
+            limit
+                .saturating_sub(used)
+                .saturating_sub(DENSE_KERNEL_RESERVE),
+        );
+    }
+    limits.into_iter().min().unwrap_or(8 << 30)
 }
 
 /// The choice of [`Strategy::Auto`] for the first matrix `k`, with its reason.
@@ -236,5 +316,69 @@ fn human(bytes: u64) -> String {
         format!("{bytes} B")
     } else {
         format!("{v:.1} {}", units[u])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GIB: u64 = 1 << 30;
+
+    fn meminfo(total_gib: u64, available_gib: u64) -> Option<String> {
+        Some(format!(
+            "MemTotal:       {} kB\nMemFree:        1 kB\nMemAvailable:   {} kB\n",
+            total_gib << 20,
+            available_gib << 20
+        ))
+    }
+
+    /// Each source limits the budget when it is the smallest, and unreadable or unlimited
+    /// ones (`max`, `unlimited`) are ignored.
+    #[test]
+    fn the_budget_is_the_smallest_limit_the_process_has() {
+        let free = MemorySources {
+            meminfo: meminfo(24, 20),
+            cgroup_max: Some("max\n".into()),
+            cgroup_current: Some("123456\n".into()),
+            limits: Some(
+                "Limit            Soft Limit  Hard Limit  Units\n\
+                 Max address space  unlimited  unlimited  bytes\n"
+                    .into(),
+            ),
+            status: Some("VmSize:\t  4000 kB\n".into()),
+        };
+        assert_eq!(memory_budget(&free), 12 * GIB, "half of MemTotal");
+        let busy = MemorySources {
+            meminfo: meminfo(24, 3),
+            ..free.clone()
+        };
+        assert_eq!(memory_budget(&busy), 3 * GIB, "MemAvailable");
+        let cgroup = MemorySources {
+            cgroup_max: Some(format!("{}\n", 6 * GIB)),
+            cgroup_current: Some(format!("{}\n", GIB)),
+            ..free.clone()
+        };
+        assert_eq!(
+            memory_budget(&cgroup),
+            5 * GIB,
+            "memory.max less memory.current"
+        );
+        let rlimit = MemorySources {
+            limits: Some(format!("Max address space  {0}  {0}  bytes\n", 5 * GIB)),
+            status: Some(format!("VmSize:  {} kB\n", (3 * GIB) >> 10)),
+            ..free.clone()
+        };
+        assert_eq!(
+            memory_budget(&rlimit),
+            2 * GIB - DENSE_KERNEL_RESERVE,
+            "RLIMIT_AS less VmSize and the dense kernels' reserve"
+        );
+        let tight = MemorySources {
+            limits: Some(format!("Max address space  {0}  {0}  bytes\n", GIB / 2)),
+            ..free.clone()
+        };
+        assert_eq!(memory_budget(&tight), 0, "no room left is a zero budget");
+        assert_eq!(memory_budget(&MemorySources::default()), 8 * GIB);
     }
 }

@@ -226,6 +226,7 @@ fn updown_error(e: UpdownError) -> SolveError {
         UpdownError::NotPositiveDefinite { dof, .. } => {
             SolveError::NotPositiveDefinite { pivot: dof }
         }
+        UpdownError::OutOfMemory { bytes, what } => SolveError::OutOfMemory { bytes, what },
         other => SolveError::Factorization(other.to_string()),
     }
 }

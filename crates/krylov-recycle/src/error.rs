@@ -35,6 +35,9 @@ pub enum SolveError {
     /// [`CsrMatrix::validate`](crate::CsrMatrix::validate)).
     #[error("invalid matrix K: {0}")]
     InvalidMatrix(MatrixError),
+    /// Memory for a factor could not be allocated: `bytes` were asked for `what`.
+    #[error("cannot allocate {bytes} bytes ({:.2} GiB) for {what}", *bytes as f64 / (1u64 << 30) as f64)]
+    OutOfMemory { bytes: u64, what: &'static str },
     /// A parameter of the solve is out of range (see [`ParamError`]).
     #[error("invalid parameter: {0}")]
     InvalidParameter(#[from] ParamError),

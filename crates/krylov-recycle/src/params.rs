@@ -203,8 +203,10 @@ impl AdaptiveParams {
 /// Tuning of [`Strategy::Auto`]; see [`crate::auto`] for the cost model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AutoParams {
-    /// Memory the Cholesky factor may use, in bytes. Default `None`: half the physical
-    /// memory (`MemTotal` of `/proc/meminfo`), or 8 GiB when that cannot be read.
+    /// Memory the Cholesky factor may use, in bytes. Default `None`: what this process
+    /// may really allocate ([`crate::auto::default_memory_budget`]: half the physical
+    /// memory, the available memory, the cgroup's `memory.max` and `RLIMIT_AS`, whichever
+    /// is smallest).
     pub memory_budget: Option<u64>,
     /// Number of systems the factorisation is amortised over. Default `100`.
     pub expected_systems: usize,
