@@ -390,9 +390,9 @@ impl Params {
     /// |---|---|
     /// | `tol` | `0 < tol < 1` |
     /// | `max_iter` | `≥ 1` |
+    /// | `threads` | `≥ 1` |
     /// | `xi` | finite, `≥ 0` |
     /// | `delta` | `> 0` (∞ keeps every Ritz vector) |
-    /// | `threads` | `≥ 1` |
     /// | `srks_refresh_every` | `≥ 1` when given |
     /// | `lanczos_memory_mib` | `lanczos_memory_mib · 2²⁰` bytes fit in `usize` |
     /// | `certify_safety` | `0 < certify_safety ≤ 1` |
@@ -411,19 +411,9 @@ impl Params {
     /// # Errors
     /// [`ParamError`] for the first field out of range, in the order of the table.
     pub fn validate(&self) -> Result<(), ParamError> {
+        // The fields the CG loop reads (tol, max_iter, threads) are PCG's own parameters.
+        crate::pcg::PcgParams::from(self).validate()?;
         // Comparisons with NaN are false, so each `ok` below also rejects NaN.
-        real(
-            "tol",
-            self.tol,
-            "0 < tol < 1",
-            self.tol > 0.0 && self.tol < 1.0,
-        )?;
-        count(
-            "max_iter",
-            self.max_iter,
-            "max_iter >= 1",
-            self.max_iter >= 1,
-        )?;
         real(
             "xi",
             self.xi,
@@ -436,7 +426,6 @@ impl Params {
             "delta > 0 (inf keeps every Ritz vector)",
             self.delta > 0.0,
         )?;
-        count("threads", self.threads, "threads >= 1", self.threads >= 1)?;
         if let Some(e) = self.srks_refresh_every {
             count("srks_refresh_every", e, "srks_refresh_every >= 1", e >= 1)?;
         }
