@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 
 use cholesky_updown::CsrMatrix;
 use cholesky_updown::UpdatableCholesky;
+use cholesky_updown::reference::FaerCholesky;
 use cholesky_updown::synthetic::{self, Network2d};
 use criterion::{Criterion, criterion_group};
 
@@ -62,10 +63,11 @@ fn bench(c: &mut Criterion) {
         bch.iter(|| chol.refactor(k).unwrap())
     });
     let mut x = b.clone();
+    let faer_chol = FaerCholesky::new(k).unwrap();
     g.bench_function("solve (faer)", |bch| {
         bch.iter(|| {
             x.copy_from_slice(&b);
-            chol.solve_in_place_faer(&mut x).unwrap();
+            faer_chol.solve_in_place(&mut x).unwrap();
         })
     });
     g.bench_function("solve (own)", |bch| {
@@ -145,6 +147,7 @@ fn summary(lat: &Network2d) {
     let mut chol = chol;
     let st = chol.stats().clone();
     let mut fresh = UpdatableCholesky::new(&k).unwrap();
+    let faer_chol = FaerCholesky::new(&k).unwrap();
     let mut x = b.clone();
     let (mut t_ref, mut t_solve, mut t_upd) = (vec![], vec![], vec![]);
     let (mut t_faer, mut t_sparse, mut t_change) = (vec![], vec![], vec![]);
@@ -161,7 +164,7 @@ fn summary(lat: &Network2d) {
     let mut cpu: [Vec<f64>; 3] = Default::default();
     for &e in &springs(lat, SOLVE_ROUNDS) {
         xf.copy_from_slice(&b);
-        let ((), dt, c) = time_cpu(|| chol.solve_in_place_faer(&mut xf).unwrap());
+        let ((), dt, c) = time_cpu(|| faer_chol.solve_in_place(&mut xf).unwrap());
         t_faer.push(dt);
         cpu[0].extend(c);
         x.copy_from_slice(&b);

@@ -2,15 +2,17 @@
 //! symmetric changes `K ← K + Lᵀ B L` (the removal of one beam in a lattice fracture
 //! simulation: `B = −Kₑ`, negative semi-definite, 6 × 6 of rank 3 in 2D).
 //!
-//! [`UpdatableCholesky`] factors `P K Pᵀ = L Lᵀ` once with faer's supernodal Cholesky
-//! (AMD or METIS nested-dissection ordering, by default whichever needs fewer flops, see
-//! [`crate::ordering`]), then absorbs each change *in the factor*: `B` is split into
+//! [`UpdatableCholesky`] factors `P K Pᵀ = L Lᵀ` once (AMD or METIS nested-dissection
+//! ordering, by default whichever needs fewer flops, see [`crate::ordering`]; faer's
+//! supernodal symbolic analysis, its supernodes cut into panels, [`crate::supernodes`];
+//! our left-looking supernodal numeric factorisation on faer's dense kernels), then
+//! absorbs each change *in the factor*: `B` is split into
 //! rank-1 terms `B = Σ_q σ_q v_q v_qᵀ` (eigen-decomposition, `σ_q = ±1`, near-zero
 //! eigenvalues dropped), and `L` is rewritten along the single elimination-tree path from
 //! the first changed column to the root, all terms in one sweep. Solves then use the
 //! modified factor with our own supernodal triangular solves on the same storage
-//! ([`UpdatableCholesky::solve_in_place`]; faer's is kept as
-//! [`UpdatableCholesky::solve_in_place_faer`]), and a right-hand side with a few
+//! ([`UpdatableCholesky::solve_in_place`]; [`crate::reference`] is faer's own sparse
+//! Cholesky, the independent reference), and a right-hand side with a few
 //! nonzeros — the correction `u ← u − K_new⁻¹ (ΔK u)` after a removal,
 //! [`UpdatableCholesky::solve_change_in_place`] — only walks the elimination-tree paths of
 //! its dofs in the forward pass ([`UpdatableCholesky::solve_sparse`]);
@@ -42,7 +44,7 @@
 //! unchanged.
 //!
 //! # Commentary
-//! * The sweep works directly on faer's supernodal storage (dense column-major blocks),
+//! * The sweep works directly on the supernodal storage (dense column-major blocks),
 //!   treating each stored column as a simplicial column. Davis & Hager's algorithm
 //!   needs only that the pattern be closed along the tree (the rows of a column are all
 //!   ancestors of it), which holds for supernodal patterns, relaxed or not; it is checked
@@ -75,14 +77,13 @@
 
 use std::time::Instant;
 
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::llt::factor::LltError;
-use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, SymbolicCholeskyRaw};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, Mat, MatMut, Par, Side};
+use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+use faer::{Mat, Par, Side};
 
+use crate::numeric::{self, Descendants};
 use crate::ordering::{self, FillOrdering};
 use crate::sparse::{CsrMatrix, SymBlock};
+use crate::supernodes::{PANEL_COLS, Supernodes};
 use crate::{solve, sweep as kernel};
 
 /// Why a factorisation, update or solve failed.
@@ -148,6 +149,10 @@ pub struct UpdownParams {
     /// supernode's rows, the backward solve independent subtrees, and faer's parallel
     /// dense kernels split output blocks, so no sum changes order (tested).
     pub threads: usize,
+    /// Widest panel, in columns: supernodes are cut into panels of at most this many
+    /// columns ([`crate::supernodes`]), which bounds the unused upper triangles of the
+    /// stored diagonal blocks. Default [`PANEL_COLS`]; `0` keeps faer's supernodes whole.
+    pub panel_cols: usize,
 }
 
 impl Default for UpdownParams {
@@ -158,6 +163,7 @@ impl Default for UpdownParams {
             ordering: FillOrdering::Auto,
             rollback: true,
             threads: 1,
+            panel_cols: PANEL_COLS,
         }
     }
 }
@@ -213,17 +219,15 @@ pub struct UpdownStats {
 pub struct UpdatableCholesky {
     pub(crate) n: usize,
     params: UpdownParams,
-    pub(crate) symbolic: SymbolicCholesky<usize>,
+    pub(crate) supernodes: Supernodes,
+    descendants: Descendants,
+    factor_flops: f64,
     pub(crate) layout: kernel::Layout,
     pub(crate) values: Vec<f64>,
-    /// Pattern of the matrix the symbolic analysis was done for, as CSC of the full
-    /// symmetric matrix (equal to its CSR).
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
     perm_fwd: Vec<usize>,
     perm_inv: Vec<usize>,
     ordering_used: FillOrdering,
-    mem: MemBuffer,
+    numeric_work: Option<numeric::Workspace>,
     scratch: kernel::Scratch,
     pub(crate) work: solve::Work,
     valid: bool,
@@ -351,17 +355,6 @@ impl UpdatableCholesky {
     ) -> Result<Self, UpdownError> {
         validate(k)?;
         let t0 = Instant::now();
-        let col_ptr = k.row_ptr.clone();
-        let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
-        let analysis = analysis.filter(|a| {
-            a.symbolic.nrows() == k.nrows
-                && a.pattern == ordering::pattern_fingerprint(k.nrows, &col_ptr, &row_idx)
-        });
-        let (symbolic, layout, perm_fwd, perm_inv, ordering_used) = match analysis {
-            Some(a) => with_layout(a)?,
-            None => analyse(k.nrows, &col_ptr, &row_idx, params.ordering)?,
-        };
-        let symbolic_seconds = t0.elapsed().as_secs_f64();
         let pool = match params.threads {
             0 | 1 => None,
             t => Some(
@@ -374,28 +367,77 @@ impl UpdatableCholesky {
         let mut this = Self {
             n: k.nrows,
             params,
-            values: zeroed(symbolic.len_val(), "the factor's values")?,
-            mem: MemBuffer::new(StackReq::EMPTY),
-            symbolic,
-            layout,
-            col_ptr,
-            row_idx,
-            perm_fwd,
-            perm_inv,
-            ordering_used,
+            supernodes: Supernodes::default(),
+            descendants: Descendants::default(),
+            factor_flops: 0.0,
+            layout: kernel::Layout::default(),
+            values: Vec::new(),
+            perm_fwd: Vec::new(),
+            perm_inv: Vec::new(),
+            ordering_used: params.ordering,
+            numeric_work: None,
             scratch: kernel::Scratch::default(),
             work: solve::Work::default(),
             valid: false,
             stats: UpdownStats::default(),
             pool,
         };
-        this.alloc_workspace()?;
-        this.numeric(&k.values)?;
+        this.analyse(k, analysis)?;
+        let symbolic_seconds = t0.elapsed().as_secs_f64();
+        this.numeric(k)?;
         this.stats.symbolic_seconds = symbolic_seconds;
         Ok(this)
     }
 
-    /// faer's parallelism for the factorisation.
+    /// The symbolic analysis of `k`'s pattern (or `analysis`, if it is of that pattern),
+    /// and everything sized by it: the supernodes cut into panels, the value array and
+    /// the workspaces. The previous factor's memory is released first.
+    fn analyse(
+        &mut self,
+        k: &CsrMatrix,
+        analysis: Option<ordering::Analysis>,
+    ) -> Result<(), UpdownError> {
+        self.valid = false;
+        self.values = Vec::new();
+        self.numeric_work = None;
+        let a = {
+            let col_ptr = &k.row_ptr;
+            let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
+            let reusable = analysis.filter(|a| {
+                a.symbolic.nrows() == k.nrows
+                    && a.pattern == ordering::pattern_fingerprint(k.nrows, col_ptr, &row_idx)
+            });
+            match reusable {
+                Some(a) => a,
+                None => ordering::analyse(k.nrows, col_ptr, &row_idx, self.params.ordering)?,
+            }
+        };
+        let SymbolicCholeskyRaw::Supernodal(sym) = a.symbolic.raw() else {
+            return Err(UpdownError::Faer(
+                "faer returned a simplicial analysis".into(),
+            ));
+        };
+        self.n = k.nrows;
+        self.supernodes = Supernodes::split(sym, self.params.panel_cols);
+        self.factor_flops = a.factor_flops;
+        self.perm_fwd = a.fwd;
+        self.perm_inv = a.inv;
+        self.ordering_used = a.used;
+        self.layout = kernel::Layout::new(&self.supernodes).map_err(UpdownError::Faer)?;
+        self.descendants = Descendants::new(&self.supernodes, &self.layout.super_of);
+        self.values = zeroed(self.supernodes.len_val(), "the factor's values")?;
+        let work = numeric::Workspace::new(&self.supernodes, &self.descendants, self.par())
+            .map_err(|bytes| UpdownError::OutOfMemory {
+                bytes,
+                what: "the factorisation's workspace",
+            })?;
+        self.numeric_work = Some(work);
+        self.scratch.w.clear();
+        self.work = solve::Work::new(&self.supernodes, &self.layout, self.params.threads);
+        Ok(())
+    }
+
+    /// faer's parallelism for the factorisation's dense kernels.
     fn par(&self) -> Par {
         match self.params.threads {
             0 | 1 => Par::Seq,
@@ -403,83 +445,72 @@ impl UpdatableCholesky {
         }
     }
 
-    fn alloc_workspace(&mut self) -> Result<(), UpdownError> {
-        let req = StackReq::any_of(&[
-            self.symbolic
-                .factorize_numeric_llt_scratch::<f64>(self.par(), Default::default()),
-            self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-        ]);
-        self.mem = MemBuffer::try_new(req).map_err(|_| UpdownError::OutOfMemory {
-            bytes: req.size_bytes() as u64,
-            what: "the factorisation's workspace",
-        })?;
-        self.scratch.w.clear();
-        self.work = solve::Work::new(self.supernodal(), &self.layout, self.params.threads);
-        Ok(())
-    }
-
-    /// Numeric factorisation of the stored pattern with `vals`.
-    fn numeric(&mut self, vals: &[f64]) -> Result<(), UpdownError> {
+    /// Numeric factorisation of `k` on the current structure. `Ok(false)`: `k` has an
+    /// entry outside the factor's pattern (nothing usable is left; analyse again).
+    fn try_numeric(&mut self, k: &CsrMatrix) -> Result<bool, UpdownError> {
         let t0 = Instant::now();
         self.valid = false;
-        let n = self.n;
-        let a = SparseColMatRef::new(
-            // SAFETY-free: the pattern was validated by `validate`.
-            SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx),
-            vals,
-        );
+        if k.nrows != self.n {
+            return Ok(false);
+        }
         let par = self.par();
-        let (symbolic, values, mem) = (&self.symbolic, &mut self.values, &mut self.mem);
+        let work = self.numeric_work.as_mut().ok_or(UpdownError::NoFactor)?;
+        let (sn, desc, fwd, inv, values) = (
+            &self.supernodes,
+            &self.descendants,
+            &self.perm_fwd,
+            &self.perm_inv,
+            &mut self.values,
+        );
         let res = in_pool(self.pool.as_ref(), || {
-            symbolic.factorize_numeric_llt::<f64>(
-                values,
-                a,
-                Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(mem),
-                Default::default(),
-            )
+            numeric::factorize(sn, desc, k, fwd, inv, values, par, work)
         });
-        if let Err(LltError::NonPositivePivot { index }) = res {
-            return Err(UpdownError::NotPositiveDefinite {
-                dof: self.perm_fwd[index],
-                column: index,
-            });
+        match res {
+            Ok(()) => {}
+            Err(numeric::Failure::Pivot(column)) => {
+                return Err(UpdownError::NotPositiveDefinite {
+                    dof: self.perm_fwd[column],
+                    column,
+                });
+            }
+            Err(numeric::Failure::OutsidePattern) => return Ok(false),
         }
         self.valid = true;
-        let sym = self.supernodal();
-        let nnz_l = (0..sym.n_supernodes())
-            .map(|s| solve::entries(sym, s))
-            .sum();
-        let factor_flops =
-            crate::ordering::factor_flops(&self.symbolic).expect("the analysis is supernodal");
+        let sn = &self.supernodes;
+        let nnz_l = (0..sn.n_supernodes()).map(|s| solve::entries(sn, s)).sum();
         self.stats = UpdownStats {
-            n,
+            n: self.n,
             nnz_l,
-            factor_flops,
-            supernodes: sym.n_supernodes(),
+            factor_flops: self.factor_flops,
+            supernodes: sn.n_supernodes(),
             ordering: self.ordering_used,
             backward_subtrees: self.work.backward_subtrees(),
             symbolic_seconds: 0.0,
             numeric_seconds: t0.elapsed().as_secs_f64(),
             ..UpdownStats::default()
         };
-        Ok(())
+        Ok(true)
     }
 
-    fn supernodal(
-        &self,
-    ) -> &faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky<usize> {
-        match self.symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => s,
-            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
+    /// [`try_numeric`](Self::try_numeric), where an entry outside the pattern (which a
+    /// fresh analysis of `k` cannot have) is an internal error.
+    fn numeric(&mut self, k: &CsrMatrix) -> Result<(), UpdownError> {
+        if self.try_numeric(k)? {
+            Ok(())
+        } else {
+            Err(UpdownError::Faer(
+                "the matrix has entries outside its own symbolic analysis".into(),
+            ))
         }
     }
 
+    fn supernodal(&self) -> &Supernodes {
+        &self.supernodes
+    }
+
     /// Replaces the factor by a fresh factorisation of `k`. The symbolic analysis is
-    /// reused when `k` has the pattern of the matrix given to [`new`](Self::new) (or to the
-    /// last refactor), otherwise it is redone.
+    /// reused when `k` has no entry outside the factor's pattern (for instance the matrix
+    /// given to [`new`](Self::new) after changes on its pattern), otherwise it is redone.
     ///
     /// # Errors
     /// As [`new`](Self::new). After an error no factor is held: [`update`](Self::update)
@@ -487,33 +518,13 @@ impl UpdatableCholesky {
     /// a refactor succeeds.
     pub fn refactor(&mut self, k: &CsrMatrix) -> Result<(), UpdownError> {
         validate(k)?;
-        let same = k.nrows == self.n
-            && k.row_ptr == self.col_ptr
-            && k.col_idx.len() == self.row_idx.len()
-            && k.col_idx
-                .iter()
-                .zip(&self.row_idx)
-                .all(|(&a, &b)| a as usize == b);
-        let mut symbolic_seconds = 0.0;
-        if !same {
-            self.valid = false;
-            let t0 = Instant::now();
-            self.n = k.nrows;
-            self.col_ptr = k.row_ptr.clone();
-            self.row_idx = k.col_idx.iter().map(|&c| c as usize).collect();
-            let (symbolic, layout, fwd, inv, used) =
-                analyse(self.n, &self.col_ptr, &self.row_idx, self.params.ordering)?;
-            self.symbolic = symbolic;
-            self.layout = layout;
-            self.perm_fwd = fwd;
-            self.perm_inv = inv;
-            self.ordering_used = used;
-            self.values = Vec::new(); // the old factor's memory first
-            self.values = zeroed(self.symbolic.len_val(), "the factor's values")?;
-            self.alloc_workspace()?;
-            symbolic_seconds = t0.elapsed().as_secs_f64();
+        if self.numeric_work.is_some() && self.try_numeric(k)? {
+            return Ok(());
         }
-        self.numeric(&k.values)?;
+        let t0 = Instant::now();
+        self.analyse(k, None)?;
+        let symbolic_seconds = t0.elapsed().as_secs_f64();
+        self.numeric(k)?;
         self.stats.symbolic_seconds = symbolic_seconds;
         Ok(())
     }
@@ -583,10 +594,7 @@ impl UpdatableCholesky {
         if self.scratch.w.len() < self.n * chunk_len {
             self.scratch.w.resize(self.n * chunk_len, 0.0);
         }
-        let sym = match self.symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => s,
-            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
-        };
+        let sym = &self.supernodes;
         self.scratch.begin(self.params.rollback);
         let mut sweep = (0, 0, 0);
         let chunks = rank.div_ceil(kernel::MAX_CHUNK);
@@ -694,10 +702,7 @@ impl UpdatableCholesky {
             }
         };
         if fused {
-            let sym = match self.symbolic.raw() {
-                SymbolicCholeskyRaw::Supernodal(s) => s,
-                SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
-            };
+            let sym = &self.supernodes;
             solve::backward(sym, &self.values, &mut self.work, self.pool.as_ref());
         } else {
             self.sparse_solve(&change.dofs, &rhs);
@@ -748,8 +753,7 @@ impl UpdatableCholesky {
     }
 
     /// Solves `K x = rhs` in place with the current factor, without allocating: our
-    /// supernodal forward and backward solves on the factor's storage (see
-    /// [`solve_in_place_faer`](Self::solve_in_place_faer) for faer's). Deterministic:
+    /// supernodal forward and backward solves on the factor's storage. Deterministic:
     /// on a given machine the same factor and `rhs` give bitwise the same `x`.
     ///
     /// # Errors
@@ -757,10 +761,7 @@ impl UpdatableCholesky {
     /// after a failed refactor.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), UpdownError> {
         self.check_solve(rhs.len(), "rhs")?;
-        let sym = match self.symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => s,
-            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
-        };
+        let sym = &self.supernodes;
         let work = &mut self.work;
         for (y, &d) in work.y.iter_mut().zip(&self.perm_fwd) {
             *y = rhs[d];
@@ -770,25 +771,6 @@ impl UpdatableCholesky {
         for (x, &i) in rhs.iter_mut().zip(&self.perm_inv) {
             *x = work.y[i];
         }
-        Ok(())
-    }
-
-    /// [`solve_in_place`](Self::solve_in_place) through faer's generic supernodal solve
-    /// (`LltRef::solve_in_place_with_conj`) on the same factor: the reference the own
-    /// solves are tested and benchmarked against. Agrees with it to round-off.
-    ///
-    /// # Errors
-    /// As [`solve_in_place`](Self::solve_in_place).
-    pub fn solve_in_place_faer(&mut self, rhs: &mut [f64]) -> Result<(), UpdownError> {
-        self.check_solve(rhs.len(), "rhs")?;
-        let n = self.n;
-        let llt = LltRef::new(&self.symbolic, &self.values);
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
-            Par::Seq,
-            MemStack::new(&mut self.mem),
-        );
         Ok(())
     }
 
@@ -891,10 +873,7 @@ impl UpdatableCholesky {
     /// (arguments checked).
     fn sparse_solve(&mut self, dofs: &[u32], values: &[f64]) {
         self.place_sparse(dofs, values);
-        let sym = match self.symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => s,
-            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal is forced"),
-        };
+        let sym = &self.supernodes;
         let work = &mut self.work;
         let rows = dofs.iter().map(|&d| self.perm_inv[d as usize]);
         let (supernodes, entries) =
@@ -997,7 +976,7 @@ impl UpdatableCholesky {
         for s in 0..sym.n_supernodes() {
             let (begin, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
             let ncols = end - begin;
-            let pattern = sym.supernode(s).pattern();
+            let pattern = sym.pattern(s);
             let ld = ncols + pattern.len();
             let base = sym.col_ptr_for_val()[s];
             for jj in 0..ncols {
@@ -1015,35 +994,4 @@ impl UpdatableCholesky {
         }
         (col_ptr, rows, vals)
     }
-}
-
-type Analysis = (
-    SymbolicCholesky<usize>,
-    kernel::Layout,
-    Vec<usize>,
-    Vec<usize>,
-    FillOrdering,
-);
-
-/// Ordering and supernodal symbolic analysis of a validated pattern.
-fn analyse(
-    n: usize,
-    col_ptr: &[usize],
-    row_idx: &[usize],
-    ordering: FillOrdering,
-) -> Result<Analysis, UpdownError> {
-    with_layout(ordering::analyse(n, col_ptr, row_idx, ordering)?)
-}
-
-/// The parts of `a` the factor keeps, with the supernode layout.
-fn with_layout(a: ordering::Analysis) -> Result<Analysis, UpdownError> {
-    let layout = match a.symbolic.raw() {
-        SymbolicCholeskyRaw::Supernodal(s) => kernel::Layout::new(s).map_err(UpdownError::Faer)?,
-        SymbolicCholeskyRaw::Simplicial(_) => {
-            return Err(UpdownError::Faer(
-                "faer returned a simplicial analysis".into(),
-            ));
-        }
-    };
-    Ok((a.symbolic, layout, a.fwd, a.inv, a.used))
 }

@@ -75,9 +75,12 @@
 pub mod simd;
 
 pub mod factor;
+mod numeric;
 pub mod ordering;
+pub mod reference;
 mod solve;
 pub mod sparse;
+pub mod supernodes;
 mod sweep;
 pub mod synthetic;
 

@@ -40,9 +40,9 @@
 //!   doi:10.1137/1.9780898718881 — §3.2 (`cs_reach`, `cs_spsolve`) and Ch. 4 (for a
 //!   Cholesky factor the reach is a union of elimination-tree paths).
 
+use crate::supernodes::Supernodes;
 use faer::linalg::matmul::matmul;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
-use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use crate::sweep::{Layout, Shared};
@@ -169,12 +169,12 @@ impl Work {
         self.schedule.as_ref().map_or(0, |s| s.subtrees)
     }
 
-    pub fn new(sym: &SymbolicSupernodalCholesky<usize>, layout: &Layout, threads: usize) -> Self {
+    pub fn new(sym: &Supernodes, layout: &Layout, threads: usize) -> Self {
         let ns = sym.n_supernodes();
         let mut max_ld = 0;
         let parent: Vec<usize> = (0..ns)
             .map(|s| {
-                let pat = sym.supernode(s).pattern();
+                let pat = sym.pattern(s);
                 let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
                 max_ld = max_ld.max(w + pat.len());
                 pat.first().map_or(usize::MAX, |&i| layout.super_of[i])
@@ -202,21 +202,21 @@ impl Work {
 
 /// Entries of L in supernode `s`: the lower triangle of its diagonal block and its
 /// pattern rows.
-pub(super) fn entries(sym: &SymbolicSupernodalCholesky<usize>, s: usize) -> usize {
+pub(super) fn entries(sym: &Supernodes, s: usize) -> usize {
     let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
-    w * (w + 1) / 2 + w * sym.supernode(s).pattern().len()
+    w * (w + 1) / 2 + w * sym.pattern(s).len()
 }
 
 /// Column range, pattern and value block of supernode `s`.
 #[inline(always)]
 fn supernode<'a>(
-    sym: &'a SymbolicSupernodalCholesky<usize>,
+    sym: &'a Supernodes,
     values: &'a [f64],
     s: usize,
 ) -> (usize, usize, &'a [usize], &'a [f64]) {
     let begin = sym.supernode_begin()[s];
     let w = sym.supernode_end()[s] - begin;
-    let pattern = sym.supernode(s).pattern();
+    let pattern = sym.pattern(s);
     let base = sym.col_ptr_for_val()[s];
     let blk = &values[base..base + (w + pattern.len()) * w];
     (begin, w, pattern, blk)
@@ -225,13 +225,7 @@ fn supernode<'a>(
 /// The forward step of supernode `s`: solves its diagonal block for its own rows of `y`
 /// and subtracts their contribution from the rows of its pattern.
 #[inline(always)]
-fn forward_supernode(
-    sym: &SymbolicSupernodalCholesky<usize>,
-    values: &[f64],
-    s: usize,
-    y: &mut [f64],
-    g: &mut [f64],
-) {
+fn forward_supernode(sym: &Supernodes, values: &[f64], s: usize, y: &mut [f64], g: &mut [f64]) {
     let (begin, w, pattern, blk) = supernode(sym, values, s);
     let p = pattern.len();
     let ld = w + p;
@@ -279,7 +273,7 @@ fn forward_supernode(
 /// `y`, an ancestor's).
 #[inline(always)]
 fn backward_supernode(
-    sym: &SymbolicSupernodalCholesky<usize>,
+    sym: &Supernodes,
     values: &[f64],
     s: usize,
     own: &mut [f64],
@@ -385,7 +379,7 @@ fn dot_long_body(a: &[f64], b: &[f64]) -> f64 {
 /// [`backward_supernode`] on the whole of `y`.
 #[inline(always)]
 fn backward_in(
-    sym: &SymbolicSupernodalCholesky<usize>,
+    sym: &Supernodes,
     values: &[f64],
     s: usize,
     y: &mut [f64],
@@ -427,7 +421,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// `y ← L⁻¹ y`, all supernodes.
-pub(super) fn forward(sym: &SymbolicSupernodalCholesky<usize>, values: &[f64], work: &mut Work) {
+pub(super) fn forward(sym: &Supernodes, values: &[f64], work: &mut Work) {
     for s in 0..sym.n_supernodes() {
         forward_supernode(sym, values, s, &mut work.y, &mut work.g);
     }
@@ -437,7 +431,7 @@ pub(super) fn forward(sym: &SymbolicSupernodalCholesky<usize>, values: &[f64], w
 /// supernodes above the split of the work's [`Schedule`] share their dot products
 /// between the threads, and the subtrees below it run on one thread each.
 pub(super) fn backward(
-    sym: &SymbolicSupernodalCholesky<usize>,
+    sym: &Supernodes,
     values: &[f64],
     work: &mut Work,
     pool: Option<&rayon::ThreadPool>,
@@ -494,7 +488,7 @@ pub(super) fn backward(
 /// the reach of `rows` are visited. Returns the number of supernodes visited and of
 /// entries of L read.
 pub(super) fn forward_sparse(
-    sym: &SymbolicSupernodalCholesky<usize>,
+    sym: &Supernodes,
     layout: &Layout,
     values: &[f64],
     rows: impl Iterator<Item = usize>,
@@ -538,16 +532,6 @@ pub(super) fn forward_sparse(
 mod tests {
     use super::*;
     use crate::{UpdatableCholesky, synthetic};
-    use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
-
-    fn sym(
-        symbolic: &faer::sparse::linalg::cholesky::SymbolicCholesky<usize>,
-    ) -> &SymbolicSupernodalCholesky<usize> {
-        match symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => s,
-            SymbolicCholeskyRaw::Simplicial(_) => unreachable!(),
-        }
-    }
 
     /// The blocked backward step of a wide supernode: the same bits with 1 and 3 threads
     /// (blocks large enough to be split), and the dense back substitution
@@ -594,12 +578,13 @@ mod tests {
     }
 
     /// The 40 × 40 lattice has supernodes on both sides of [`DENSE_COLS`], so the own
-    /// kernel and faer's dense kernels both run, and the solve must still match faer's.
+    /// kernel and faer's dense kernels both run, and the solve must still match faer's
+    /// own sparse Cholesky of the same matrix.
     #[test]
     fn both_kernels_run_and_match_faer() {
         let lat = synthetic::spring_network_2d(40, 40, 7);
         let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
-        let sy = sym(&chol.symbolic);
+        let sy = &chol.supernodes;
         let widths: Vec<usize> = (0..sy.n_supernodes())
             .map(|s| sy.supernode_end()[s] - sy.supernode_begin()[s])
             .collect();
@@ -610,7 +595,7 @@ mod tests {
             .collect();
         let (mut x, mut xf) = (b.clone(), b.clone());
         chol.solve_in_place(&mut x).unwrap();
-        chol.solve_in_place_faer(&mut xf).unwrap();
+        crate::reference::solve(&lat.matrix, &mut xf).unwrap();
         let num: f64 = x.iter().zip(&xf).map(|(a, c)| (a - c).powi(2)).sum();
         let den: f64 = xf.iter().map(|c| c * c).sum();
         let rel = (num / den).sqrt();
@@ -635,7 +620,7 @@ mod tests {
             &[],
         ];
         for rows in cases {
-            let sy = sym(&chol.symbolic);
+            let sy = &chol.supernodes;
             let mut y0 = vec![0.0; n];
             for (q, &i) in rows.iter().enumerate() {
                 y0[i] += 1.0 + q as f64;
@@ -658,7 +643,7 @@ mod tests {
                 let mut s = chol.layout.super_of[i];
                 loop {
                     expect.insert(s);
-                    match sy.supernode(s).pattern().first() {
+                    match sy.pattern(s).first() {
                         Some(&r) => s = chol.layout.super_of[r],
                         None => break,
                     }

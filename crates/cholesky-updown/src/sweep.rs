@@ -2,10 +2,10 @@
 //! (Davis & Hager 1999, Algorithm 5 "Method C1" for the column loop; Davis & Hager 2001
 //! for processing all rank-1 terms in one sweep).
 
-use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use crate::supernodes::Supernodes;
 
 /// Where the columns of the factor live inside faer's supernodal value array.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub(super) struct Layout {
     /// `super_of[j]`: supernode holding column `j`.
     pub super_of: Vec<usize>,
@@ -18,7 +18,7 @@ impl Layout {
     /// supernodal tree: the rows below a supernode, minus the columns of its parent (the
     /// supernode holding its first off-diagonal row), are rows of that parent. The path
     /// walk in [`rank_update`] relies on it: every row a column touches is visited later.
-    pub fn new(sym: &SymbolicSupernodalCholesky<usize>) -> Result<Self, String> {
+    pub fn new(sym: &Supernodes) -> Result<Self, String> {
         let ns = sym.n_supernodes();
         let mut super_of = vec![0; sym.nrows()];
         for s in 0..ns {
@@ -27,11 +27,11 @@ impl Layout {
             }
         }
         for s in 0..ns {
-            let pat = sym.supernode(s).pattern();
+            let pat = sym.pattern(s);
             let Some(&first) = pat.first() else { continue };
             let t = super_of[first];
             let (tb, te) = (sym.supernode_begin()[t], sym.supernode_end()[t]);
-            let tpat = sym.supernode(t).pattern();
+            let tpat = sym.pattern(t);
             let mut cursor = 0;
             for &i in pat {
                 if (tb..te).contains(&i) {
@@ -48,18 +48,16 @@ impl Layout {
             }
         }
         let max_ld = (0..ns)
-            .map(|s| {
-                sym.supernode_end()[s] - sym.supernode_begin()[s] + sym.supernode(s).pattern().len()
-            })
+            .map(|s| sym.supernode_end()[s] - sym.supernode_begin()[s] + sym.pattern(s).len())
             .max()
             .unwrap_or(0);
         Ok(Self { super_of, max_ld })
     }
 
     /// Whether entry `(i, j)` (permuted, `i > j`) is stored in the factor.
-    pub fn contains(&self, sym: &SymbolicSupernodalCholesky<usize>, i: usize, j: usize) -> bool {
+    pub fn contains(&self, sym: &Supernodes, i: usize, j: usize) -> bool {
         let s = self.super_of[j];
-        i < sym.supernode_end()[s] || sym.supernode(s).pattern().binary_search(&i).is_ok()
+        i < sym.supernode_end()[s] || sym.pattern(s).binary_search(&i).is_ok()
     }
 }
 
@@ -154,7 +152,7 @@ enum ColOp<const R: usize> {
 /// same.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn rank_update(
-    sym: &SymbolicSupernodalCholesky<usize>,
+    sym: &Supernodes,
     layout: &Layout,
     values: &mut [f64],
     start: usize,
@@ -219,7 +217,7 @@ unsafe impl Sync for Shared {}
 /// so the result, is the same as rotating column by column in the global vectors.
 #[allow(clippy::too_many_arguments)]
 fn sweep<const R: usize, const FWD: bool>(
-    sym: &SymbolicSupernodalCholesky<usize>,
+    sym: &Supernodes,
     layout: &Layout,
     values: &mut [f64],
     start: usize,
@@ -248,7 +246,7 @@ fn sweep<const R: usize, const FWD: bool>(
         let s = layout.super_of[j];
         let (begin, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
         let ncols = end - begin;
-        let pattern = sym.supernode(s).pattern();
+        let pattern = sym.pattern(s);
         let ld = ncols + pattern.len();
         let base = col_ptr_val[s];
         let j0 = j - begin;

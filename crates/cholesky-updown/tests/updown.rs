@@ -554,34 +554,32 @@ fn rank_nine_change_in_chunks_and_rollback() {
     assert_eq!(solve(&mut chol, &b), x, "both chunks rolled back");
 }
 
-fn solve_faer(chol: &mut UpdatableCholesky, b: &[f64]) -> Vec<f64> {
-    let mut x = b.to_vec();
-    chol.solve_in_place_faer(&mut x).unwrap();
-    x
-}
-
-/// The own supernodal solves against faer's on the same factor: equal to round-off
-/// (relative 1e-12; both are backward stable with the same L, cond(L) ≈ √cond(K) ≈ 10³),
-/// and bitwise deterministic.
+/// The own factor and solves along a sequence of removals against faer's sparse Cholesky
+/// of each changed matrix, factored afresh: equal to within `1e-10` relative (two
+/// different factors, each backward stable, of a matrix with cond(K) ≈ 10⁶), and bitwise
+/// deterministic.
 #[test]
 fn own_solve_matches_faer_solve_to_round_off() {
     for (nx, ny, seed) in [(5, 4, 5), (24, 20, 3), (45, 40, 17)] {
         let lat = synthetic::spring_network_2d(nx, ny, seed);
-        let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
-        let n = lat.matrix.nrows;
+        let mut k = lat.matrix.clone();
+        let mut chol = UpdatableCholesky::new(&k).unwrap();
+        let n = k.nrows;
         let mut rng = Rng(seed ^ 0xABCD);
         let b: Vec<f64> = (0..n).map(|_| rng.f64()).collect();
         let mut alive = vec![true; lat.elements.len()];
         for step in 0..6 {
             let x = solve(&mut chol, &b);
-            let err = rel_err(&x, &solve_faer(&mut chol, &b));
+            let err = rel_err(&x, &faer_solve(&k, &b));
             assert!(
-                err <= 1e-12,
-                "{nx}x{ny}, {step} removals: own vs faer solve differ by {err:e} > 1e-12"
+                err <= 1e-10,
+                "{nx}x{ny}, {step} removals: own vs faer solve differ by {err:e} > 1e-10"
             );
             assert_eq!(x, solve(&mut chol, &b), "deterministic");
             let e = pick_removal(&lat, &mut alive, &mut rng);
-            chol.update(&synthetic::removal(&lat.elements[e])).unwrap();
+            let removal = synthetic::removal(&lat.elements[e]);
+            chol.update(&removal).unwrap();
+            synthetic::add_block(&mut k, &removal, 1.0);
         }
     }
 }
@@ -700,7 +698,7 @@ fn sparse_solve_input_errors() {
         Err(UpdownError::NonFinite { .. })
     ));
     assert!(matches!(
-        chol.solve_in_place_faer(&mut x[1..]),
+        chol.solve_in_place(&mut x[1..]),
         Err(UpdownError::DimensionMismatch { .. })
     ));
 }
@@ -862,4 +860,99 @@ fn a_reused_analysis_gives_the_same_factor_and_a_foreign_one_is_ignored() {
         assert_eq!(ignored.permutation(), fresh.permutation(), "{o}");
         assert_eq!(ignored.factor_csc(), fresh.factor_csc(), "{o}");
     }
+}
+
+/// Cutting supernodes into panels changes where the values are stored and the order of
+/// the factorisation's sums, not `L`: for every panel width the factor has the same
+/// pattern as with whole supernodes and the same values to round-off, and it follows
+/// removals and solves like a fresh faer factorisation. Widths 1 and 3 make every
+/// descendant product go through the scatter path, 0 and the default through the direct
+/// one on the big separators.
+#[test]
+fn panels_of_any_width_give_the_same_factor() {
+    let lat = synthetic::spring_network_2d(60, 50, 21);
+    let params = |panel_cols| UpdownParams {
+        ordering: FillOrdering::NestedDissection,
+        panel_cols,
+        ..UpdownParams::default()
+    };
+    let whole = UpdatableCholesky::with_params(&lat.matrix, params(0)).unwrap();
+    let (p0, r0, v0) = whole.factor_csc();
+    let widest = (0..p0.len() - 1).filter(|&j| p0[j + 1] - p0[j] > 1).count();
+    assert!(widest > 0);
+    let scale = v0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let mut rng = Rng(77);
+    let b: Vec<f64> = (0..lat.matrix.nrows).map(|_| rng.f64()).collect();
+    for width in [1, 3, 16, 100, UpdownParams::default().panel_cols] {
+        let mut chol = UpdatableCholesky::with_params(&lat.matrix, params(width)).unwrap();
+        assert!(chol.stats().supernodes >= whole.stats().supernodes);
+        let (p, r, v) = chol.factor_csc();
+        assert_eq!((&p, &r), (&p0, &r0), "width {width}: pattern");
+        let diff = v
+            .iter()
+            .zip(&v0)
+            .map(|(a, c)| (a - c).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            diff <= 1e-13 * scale,
+            "width {width}: values differ by {diff:e}"
+        );
+        let mut k = lat.matrix.clone();
+        let mut alive = vec![true; lat.elements.len()];
+        for _ in 0..4 {
+            let e = pick_removal(&lat, &mut alive, &mut rng);
+            let removal = synthetic::removal(&lat.elements[e]);
+            chol.update(&removal).unwrap();
+            synthetic::add_block(&mut k, &removal, 1.0);
+        }
+        let err = rel_err(&solve(&mut chol, &b), &faer_solve(&k, &b));
+        assert!(err <= 1e-10, "width {width}: {err:e}");
+    }
+}
+
+/// A matrix with an entry outside the factor's pattern cannot reuse its analysis:
+/// `refactor` analyses it afresh and solves it; one inside the pattern reuses it.
+#[test]
+fn refactor_reanalyses_only_a_matrix_outside_the_pattern() {
+    let lat = synthetic::spring_network_2d(8, 7, 4);
+    let mut chol = UpdatableCholesky::new(&lat.matrix).unwrap();
+    let mut k = lat.matrix.clone();
+    synthetic::add_block(&mut k, &synthetic::removal(&lat.elements[5]), 1.0);
+    chol.refactor(&k).unwrap();
+    assert_eq!(
+        chol.stats().symbolic_seconds,
+        0.0,
+        "same pattern: analysis reused"
+    );
+    let n = k.nrows;
+    // Couple the first and the last dof, which the lattice does not couple.
+    let far = SymBlock {
+        dofs: vec![0, (n - 1) as u32],
+        block: vec![1.0, -1.0, -1.0, 1.0],
+    };
+    let mut trip = Vec::new();
+    for i in 0..n {
+        let (cols, vals) = k.row(i);
+        trip.extend(cols.iter().zip(vals).map(|(&j, &v)| (i, j as usize, v)));
+    }
+    trip.extend([
+        (0, 0, 1.0),
+        (0, n - 1, -1.0),
+        (n - 1, 0, -1.0),
+        (n - 1, n - 1, 1.0),
+    ]);
+    let grown = CsrMatrix::from_triplets(n, n, &trip);
+    assert!(matches!(
+        chol.update(&far),
+        Err(UpdownError::PatternChange { .. })
+    ));
+    chol.refactor(&grown).unwrap();
+    assert!(
+        chol.stats().symbolic_seconds > 0.0,
+        "new pattern: analysed again"
+    );
+    let mut rng = Rng(3);
+    let b: Vec<f64> = (0..n).map(|_| rng.f64()).collect();
+    let err = rel_err(&solve(&mut chol, &b), &faer_solve(&grown, &b));
+    assert!(err <= 1e-10, "{err:e}");
 }

@@ -9,8 +9,9 @@
 //! gives, per supernode of width `w` with `h` rows below it, the exact factor size
 //! `nnz(L) = Σ w(w+1)/2 + w·h` and column counts `c = w − i + h`, `i < w`.
 //!
-//! 1. **Memory.** The factor needs `8·len_val` bytes of values (faer stores the dense
-//!    supernode blocks, `len_val ≥ nnz(L)`) plus `8·Σ h` bytes of row indices; if that
+//! 1. **Memory.** The factor needs `8·len_val` bytes of values (the dense blocks of the
+//!    supernodes cut into panels, `len_val ≥ nnz(L)`, see
+//!    [`cholesky_updown::supernodes`]) plus its row indices; if that
 //!    exceeds the budget (`AutoParams::memory_budget`, by default what this process may
 //!    really allocate, [`default_memory_budget`]), Krylov is chosen.
 //! 2. **Cost** (seconds per system, over `S = AutoParams::expected_systems` systems),
@@ -51,15 +52,16 @@ use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 #[cfg(doc)]
 use crate::params::AutoParams;
 use crate::params::{Params, Strategy};
-use cholesky_updown::CsrMatrix;
 use cholesky_updown::ordering::{Analysis, AnalysisError, FillOrdering};
+use cholesky_updown::{CsrMatrix, UpdownParams};
 
 /// What the symbolic analysis says about the Cholesky factor of a pattern.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FactorEstimate {
     /// Nonzeros of `L` (lower triangle of the supernodal blocks included).
     pub nnz_l: usize,
-    /// Bytes of the factor: values (`8·len_val`) and row indices.
+    /// Bytes of the factor: values (`8·len_val`), row indices and per-row maps
+    /// ([`cholesky_updown::supernodes::factor_bytes`]).
     pub bytes: u64,
     /// Flops of the numeric factorisation, `Σ_j c_j²`.
     pub factor_flops: f64,
@@ -88,20 +90,19 @@ fn estimate_with_analysis(
     // A symmetric pattern: the CSR rows are the columns of the same matrix.
     let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
     let a = cholesky_updown::ordering::analyse(n, &k.row_ptr, &row_idx, ordering)?;
-    let len_val = a.symbolic.len_val();
+    let bytes = cholesky_updown::supernodes::factor_bytes(&a, UpdownParams::default().panel_cols)?;
     let SymbolicCholeskyRaw::Supernodal(s) = a.symbolic.raw() else {
         return Err(AnalysisError::Simplicial);
     };
-    let (mut nnz_l, mut idx) = (0usize, 0usize);
+    let mut nnz_l = 0usize;
     for j in 0..s.n_supernodes() {
         let w = s.supernode_end()[j] - s.supernode_begin()[j];
         let h = s.supernode(j).pattern().len();
         nnz_l += w * (w + 1) / 2 + w * h;
-        idx += h;
     }
     let estimate = FactorEstimate {
         nnz_l,
-        bytes: 8 * (len_val as u64 + idx as u64 + n as u64),
+        bytes,
         factor_flops: a.factor_flops,
         ordering: a.used,
     };

@@ -13,7 +13,6 @@
 //! stays below 1e-6), so `κ·tol` bounds the error by ~1e-2 in the worst case; 1e-5 is
 //! the measured worst error times ten.
 
-use cholesky_updown::UpdatableCholesky;
 use cholesky_updown::synthetic::{self, Network2d};
 use krylov_recycle::{
     AdaptiveParams, AutoParams, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
@@ -119,8 +118,8 @@ fn run(params: Params) -> Run {
     }
 }
 
-/// Fresh factorisation of every system, solved by faer's own triangular solves: no
-/// up/downdate and none of `updown`'s solve kernels.
+/// Fresh factorisation of every system by faer's own sparse Cholesky: no up/downdate and
+/// none of `cholesky_updown`'s factor or solve kernels.
 fn direct_solutions() -> Vec<Vec<f64>> {
     let (lat, f, steps) = crack_sequence();
     let mut k: CsrMatrix = lat.matrix.clone();
@@ -131,9 +130,8 @@ fn direct_solutions() -> Vec<Vec<f64>> {
                 synthetic::add_block(&mut k, &synthetic::removal(&lat.elements[e]), 1.0);
             }
         }
-        let mut d = UpdatableCholesky::new(&k).unwrap();
         let mut x = f.clone();
-        d.solve_in_place_faer(&mut x).unwrap();
+        cholesky_updown::reference::solve(&k, &mut x).unwrap();
         out.push(x);
     }
     out
