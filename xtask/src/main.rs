@@ -18,7 +18,9 @@
 //! Results go to `results/<problem>/<solver>.h5` with a `summary.md` table like the
 //! paper's Tables 3 and 4 (time, total iterations, first-system iterations, Ritz vectors,
 //! ratios to PCG). xtask spawns cargo and the `crack` binary; its only dependencies are
-//! serde and toml, to read the paper's numbers from `data/paper.toml`.
+//! serde and toml, to read the paper's numbers from `data/paper.toml`. Result files are
+//! read through `examples/result_steps.rs`, which xtask builds when it needs it (feature
+//! `result-steps`: crack-driver, hence HDF5, stays out of xtask's own build).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -26,6 +28,7 @@ use std::process::{Command, ExitCode};
 
 mod json;
 mod paper;
+mod pieces;
 #[cfg(test)]
 mod repo_checks;
 mod reproduce;
@@ -209,6 +212,29 @@ fn build_crack() -> Result<PathBuf, String> {
         return Err("building crack failed".into());
     }
     Ok(root().join("target/release/crack"))
+}
+
+/// Builds `examples/result_steps.rs` (the per-step records of a result file, which xtask
+/// reads through it rather than linking HDF5) in release mode, with the feature that
+/// brings in crack-driver; returns its path.
+fn build_result_steps() -> Result<PathBuf, String> {
+    let status = cargo()
+        .args([
+            "build",
+            "--release",
+            "-p",
+            "xtask",
+            "--example",
+            "result_steps",
+            "--features",
+            "result-steps",
+        ])
+        .status()
+        .map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !status.success() {
+        return Err("building the result_steps example failed".into());
+    }
+    Ok(root().join("target/release/examples/result_steps"))
 }
 
 fn bench(problem: &str, args: &[String]) -> Result<(), String> {

@@ -25,17 +25,23 @@
 //! | `pb` | Table 4, Fig 10 | the same on PB, first 100 systems |
 //! | `timing` | Tables 3–4 (times) | PCG and SRKS-explicit alone on the first systems of PA, PB |
 //! | `cracks` | Figs 4–5 | P0, PA, PB run to failure for their crack pictures |
+//! | `pb-failure` | §2.3.3, §4.2, Fig 5 | PB to failure with `direct-update` on two threads, in pieces ([`failure`]) |
 //!
 //! `--quick` shrinks every run (sizes in [`Sizes`]) so the whole reproduction takes
 //! minutes on two cores; without it the runs have the paper's sizes and take hours.
 //! `--quick --full STEPS` runs the listed steps at the paper's sizes and the others
 //! quick (e.g. `--full table2,p0,fig2-3`: P0 to failure takes minutes, PA and PB hours).
+//! `--full STEPS` alone runs just the listed steps, at the paper's sizes:
+//! `cargo xtask reproduce --full pb-failure` makes PB to failure (hours), and the same
+//! command issued again after a stop continues that run from its last checkpoint.
 //!
 //! Each finished run keeps its summary beside its result file ([`crate::run_cache`]), and a
 //! later reproduction with the same code reuses it, so a stopped reproduction resumes
 //! where it stopped and a report can be rebuilt without rerunning. A run killed part-way
 //! (PA at full size takes hours) is continued from its last checkpoint, with the same
-//! bits as an uninterrupted run. `--fresh` repeats every run.
+//! broken bonds as an uninterrupted run (the iterative solvers' numbers bit for bit;
+//! `direct-update`'s forces to rounding, about 1e-10 relative on PB at 8³, since a resumed
+//! run does not reach its factor by the same updates). `--fresh` repeats every run.
 //!
 //! `--jobs N` first lets every step name its runs without running anything, then runs the
 //! missing ones N at a time (one core each), then writes the report from their summaries.
@@ -71,13 +77,22 @@ use crate::paper::{Best, Matrix, Paper};
 use crate::run_cache::{Planned, RunCache, execute, run_all};
 use crate::{Row, parse_row, root, stdout_of};
 
+mod failure;
 mod sections;
 mod steps;
 
 use sections::Machine;
 
-const STEPS: [&str; 8] = [
-    "table1", "table2", "p0", "fig2-3", "pa", "pb", "timing", "cracks",
+const STEPS: [&str; 9] = [
+    "table1",
+    "table2",
+    "p0",
+    "fig2-3",
+    "pa",
+    "pb",
+    "timing",
+    "cracks",
+    failure::STEP,
 ];
 
 /// IC(ξ) thresholds of the Table 2 sweep (our ξ: MATLAB `ichol` 'ict' drop tolerance).
@@ -126,6 +141,8 @@ struct Sizes {
     crack_p0: (&'static [&'static str], &'static str),
     crack_pa: (&'static [&'static str], &'static str),
     crack_pb: (&'static [&'static str], &'static str),
+    /// Extra arguments of PB to failure, and its checkpoint interval (systems).
+    pb_failure: (&'static [&'static str], &'static str),
 }
 
 /// The reduced PA and PB of quick mode.
@@ -146,6 +163,7 @@ const QUICK: Sizes = Sizes {
         &["--cells", "12,12,12", "--max-steps", "1500"],
         "direct-update",
     ),
+    pb_failure: (&["--cells", "10,10,10", "--max-steps", "5000"], "50"),
 };
 
 const FULL: Sizes = Sizes {
@@ -170,6 +188,10 @@ const FULL: Sizes = Sizes {
     // entries, built in 200 s) takes 1.5 s per system, SRKS-explicit 6 s: the first
     // 1 500 systems take about 40 min.
     crack_pb: (&["--max-steps", "1500"], "direct-update"),
+    // To failure: some 14 000 systems, about 1.5 s each, so a checkpoint every 200 systems
+    // (5 min) bounds what a stopped piece loses; the step limit is only a backstop, far
+    // beyond the failure.
+    pb_failure: (&["--max-steps", "60000"], "200"),
 };
 
 /// PA or PB, the two problems of the paper's Tables 3 and 4.
@@ -422,21 +444,17 @@ impl Options {
                 other => return Err(format!("reproduce: unknown option {other}")),
             }
         }
-        if !o.full.is_empty() && !o.quick {
-            return Err("--full STEPS goes with --quick (without it every step is full)".into());
-        }
         Ok(o)
     }
 
     /// The steps to run, in report order, each with whether it runs quick.
+    /// Without `--quick`, `--full STEPS` (and no `--only`) runs just those steps.
     fn steps(&self) -> Vec<(&'static str, bool)> {
+        let full_only = (!self.quick && !self.full.is_empty()).then_some(&self.full);
+        let only = self.only.as_ref().or(full_only);
         STEPS
             .iter()
-            .filter(|step| {
-                self.only
-                    .as_ref()
-                    .is_none_or(|o| o.iter().any(|s| s == *step))
-            })
+            .filter(|step| only.is_none_or(|o| o.iter().any(|s| s == *step)))
             .map(|&step| (step, self.quick && !self.full.iter().any(|s| s == step)))
             .collect()
     }
@@ -793,7 +811,7 @@ impl Repro {
         let runs = if st.resumed > 0 {
             format!(
                 "{runs}; {} of them killed part-way and continued from a checkpoint \
-                 (`crack run --resume`, same bits), whose wall time is the per-step solve times \
+                 (`crack run --resume`, the same broken bonds), whose wall time is the per-step solve times \
                  plus the last invocation's set-up",
                 st.resumed
             )
@@ -808,7 +826,7 @@ impl Repro {
 }
 
 /// `crack ARGS` as shown in the report, each word quoted as the shell needs it.
-fn command_line(args: &[String]) -> String {
+pub(crate) fn command_line(args: &[String]) -> String {
     let words: Vec<String> = args.iter().map(|a| shell_word(a)).collect();
     format!("crack {}", words.join(" "))
 }

@@ -16,7 +16,8 @@
 //! A run in progress is marked by `NAME.h5.partial` (command, code key, jobs). If it is
 //! killed (a stopped reproduction, a machine shut down), the next `reproduce` that issues
 //! the same command with the same code key continues it with `crack run --resume`, which
-//! gives bit for bit the result file of an uninterrupted run. Its summary is the one that
+//! gives the broken bonds of an uninterrupted run (the iterative solvers' result file bit
+//! for bit, `direct-update`'s forces to rounding). Its summary is the one that
 //! invocation prints, which counts the whole file (its `wall_s` adds the stored systems'
 //! solve time to the last invocation's wall time), with `"resumed":true` added.
 
@@ -63,6 +64,16 @@ impl RunCache {
             why
         };
         (RunCache { key, reuse: !fresh }, note)
+    }
+
+    /// The code key, `None` when runs can be neither reused nor kept.
+    pub(crate) fn key(&self) -> Option<&str> {
+        self.key.as_deref()
+    }
+
+    /// Whether every run is repeated (`--fresh`).
+    pub(crate) fn fresh(&self) -> bool {
+        !self.reuse
     }
 
     /// The JSON summary of an earlier run of `cmd` writing `h5` and the number of runs

@@ -46,7 +46,8 @@ pub(super) fn header(paper: &Paper, machine: &Machine, sections: &[Section]) -> 
     let _ = writeln!(
         s,
         "- `crack` below is `target/release/crack` (`{}`), run from the workspace root, \
-         one thread per run (`--threads 1`, the default).",
+         one thread per run (`--threads 1`, the default) unless its command says \
+         `--threads`.",
         machine.crack
     );
     let _ = writeln!(
@@ -74,7 +75,8 @@ fn modes(s: &mut String, paper: &Paper, sections: &[Section]) {
             s,
             "- **Full mode** ({}): the paper's sizes; P0 runs to failure, PA for its \
              first {} systems and PB for its first {}, as in the paper; the δ sweep \
-             of PA on its first 40 systems, that of PB on its {}.",
+             of PA on its first 40 systems, that of PB on its {}; `pb-failure` runs PB \
+             to failure.",
             names(&full),
             paper.table3.systems,
             paper.table4.systems,
@@ -86,7 +88,7 @@ fn modes(s: &mut String, paper: &Paper, sections: &[Section]) {
             s,
             "- **Quick mode** ({}): P0 at 32×32 for 60 systems, PA at 200×25 for 40, PB \
              at 12×12×12 for 20, the Figs 2–3 specimen at 40×20, crack pictures at the \
-             same reduced sizes. Counts and times are therefore far below the paper's; \
+             same reduced sizes, PB to failure at 10×10×10. Counts and times are therefore far below the paper's; \
              only ratios and trends are comparable. Table 1 always uses the paper's \
              sizes (meshing is cheap). Run `cargo xtask reproduce` for the full sizes \
              (hours).",
@@ -927,7 +929,7 @@ fn solver_table_with<'a>(
 }
 
 /// Appends a figure (or the reason it is missing) with the command that drew it.
-fn figure(s: &mut String, plot: Result<String, String>, file: &str, caption: &str) {
+pub(super) fn figure(s: &mut String, plot: Result<String, String>, file: &str, caption: &str) {
     match plot {
         Ok(cmd) => {
             let _ = writeln!(
@@ -959,7 +961,7 @@ pub(super) fn mode_note(quick: bool, full: &str) -> String {
 }
 
 /// A lattice's sides as the report writes them: `800×100`.
-fn cells(sides: &[u64]) -> String {
+pub(super) fn cells(sides: &[u64]) -> String {
     sides
         .iter()
         .map(u64::to_string)
@@ -982,7 +984,7 @@ fn sig(x: f64, digits: i32) -> String {
 }
 
 /// A count with its digits in groups of three, as the paper prints large ones (5 010 095).
-fn grouped(n: u64) -> String {
+pub(super) fn grouped(n: u64) -> String {
     let digits = n.to_string();
     let mut out = String::new();
     for (i, c) in digits.chars().enumerate() {

@@ -20,6 +20,7 @@ impl Repro {
             "pa" => self.large(Large::Pa),
             "pb" => self.large(Large::Pb),
             "timing" => self.timing(),
+            super::failure::STEP => self.pb_failure(),
             _ => self.cracks(),
         }
     }
