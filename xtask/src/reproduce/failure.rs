@@ -449,7 +449,7 @@ fn table(s: &mut String, r: &FailureReport, journal: &Journal, rec: &Records, js
          | broken bonds | {} | |\n\
          | peak force | {} at system {} (imposed displacement {}) | |\n\
          | force at the last system | {} | |\n\
-         | wall time | {} s ({} h): the sum of the {} pieces' own times{} | |\n\
+         | wall time | {} s ({} h): the sum of {} own times{} | |\n\
          | solve time per system | median {} s, quartiles {} s and {} s; {} s in all | |\n\
          | iterations per system | {} in all (0 for an exact solve) | |\n\
          | peak memory | {} MiB (the largest of the pieces') | |\n",
@@ -462,7 +462,10 @@ fn table(s: &mut String, r: &FailureReport, journal: &Journal, rec: &Records, js
         sci(last.map_or(f64::NAN, |l| l.force)),
         secs(wall, 1),
         secs(wall / 3600.0, 2),
-        journal.pieces.len(),
+        match journal.pieces.len() {
+            1 => "the one piece's".to_string(),
+            k => format!("the {k} pieces'"),
+        },
         if journal.redone_s() > 0.0 {
             format!(
                 ", {} s of them redone after interruptions",
@@ -607,8 +610,7 @@ fn against_paper(s: &mut String, paper: &Paper, r: &FailureReport, rec: &Records
          Ours: {} systems to failure, {} times the paper's count{}. Our lattice has \
          n̄c = {:.2} bonds per particle, so the paper's estimate for it is {} × {:.2}/2 = {:.0} \
          ({:.2} times our count). The peak force comes at system {} of {} ({:.0} % of the \
-         run): the bonds broken before it are the distributed damage, those after it the \
-         macrocrack's growth. The broken facets' normals have a mean |n_z| of {:.2} (1 for \
+         run). The broken facets' normals have a mean |n_z| of {:.2} (1 for \
          facets perpendicular to the load, 0.5 for normals spread evenly over the sphere). \
          Half of the broken facets lie between z = {:.2} and z = {:.2}, a band {:.2} cells \
          thick in a specimen whose nuclei span {:.2} cells (damage spread evenly along z \

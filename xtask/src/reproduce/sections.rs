@@ -75,12 +75,16 @@ fn modes(s: &mut String, paper: &Paper, sections: &[Section]) {
             s,
             "- **Full mode** ({}): the paper's sizes; P0 runs to failure, PA for its \
              first {} systems and PB for its first {}, as in the paper; the δ sweep \
-             of PA on its first 40 systems, that of PB on its {}; `pb-failure` runs PB \
-             to failure.",
+             of PA on its first 40 systems, that of PB on its {}{}.",
             names(&full),
             paper.table3.systems,
             paper.table4.systems,
-            paper.table4.systems
+            paper.table4.systems,
+            if full.iter().any(|sec| sec.name == "pb-failure") {
+                "; `pb-failure` runs PB to failure"
+            } else {
+                ""
+            }
         );
     }
     if !quick.is_empty() {
