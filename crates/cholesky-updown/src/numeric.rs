@@ -174,8 +174,19 @@ pub fn factorize(
                 col[work.map[i]] += k.values[p];
             }
         }
-        for &d in desc.of(s) {
-            subtract_descendant(sn, head, d, (b, e), blk, ld, par, work);
+        let list = desc.of(s);
+        let mut at = 0;
+        while at < list.len() {
+            // The panels of one uncut supernode other than s's share their rows in s.
+            let f = sn.family(list[at]);
+            let mut end = at + 1;
+            if f != sn.family(s) {
+                while end < list.len() && sn.family(list[end]) == f {
+                    end += 1;
+                }
+            }
+            subtract_descendants(sn, head, &list[at..end], (b, e), blk, ld, par, work);
+            at = end;
         }
         let l = MatMut::from_column_major_slice_mut(blk, ld, w);
         let (mut top, bot) = l.split_at_row_mut(w);
@@ -194,53 +205,54 @@ pub fn factorize(
     Ok(())
 }
 
-/// Step 2 of the module doc for descendant `d` of the supernode with columns `b..e`
-/// whose block is `blk` (leading dimension `ld`; `work.map` set for it).
+/// Step 2 of the module doc for the descendants `group` (one, or panels of one uncut
+/// supernode, which have the same rows in `b..e` and below) of the supernode with columns
+/// `b..e` whose block is `blk` (leading dimension `ld`; `work.map` set for it). A group's
+/// products are summed in the scratch before one scatter, so the scatter costs as for an
+/// uncut supernode.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-fn subtract_descendant(
+fn subtract_descendants(
     sn: &Supernodes,
     done: &[f64],
-    d: usize,
+    group: &[usize],
     (b, e): (usize, usize),
     blk: &mut [f64],
     ld: usize,
     par: Par,
     work: &mut Workspace,
 ) {
-    let dw = sn.supernode_end()[d] - sn.supernode_begin()[d];
-    let dpat = sn.pattern(d);
-    let dld = dw + dpat.len();
-    let base = sn.col_ptr_for_val()[d];
-    let ld_mat = MatRef::from_column_major_slice(&done[base..base + dld * dw], dld, dw);
-    let p0 = dpat.partition_point(|&i| i < b);
-    let p1 = p0 + dpat[p0..].partition_point(|&i| i < e);
-    let rows = &dpat[p0..];
-    let (m, kk) = (rows.len(), p1 - p0);
-    let a = ld_mat.subrows(dw + p0, m);
-    let bt = ld_mat.subrows(dw + p0, kk).transpose();
-    let (r0, c0) = (work.map[rows[0]], rows[0] - b);
     let w = blk.len() / ld;
-    let par = if m * kk * dw > SEQ_PRODUCT {
-        par
-    } else {
-        Par::Seq
-    };
-    if work.map[rows[m - 1]] - r0 == m - 1 {
-        let target = MatMut::from_column_major_slice_mut(blk, ld, w).submatrix_mut(r0, c0, m, kk);
-        matmul(target, Accum::Add, a, bt, -1.0, par);
-        return;
+    let mut scattered: Option<(&[usize], usize)> = None;
+    for (g, &d) in group.iter().enumerate() {
+        let dw = sn.supernode_end()[d] - sn.supernode_begin()[d];
+        let dpat = sn.pattern(d);
+        let dld = dw + dpat.len();
+        let base = sn.col_ptr_for_val()[d];
+        let ld_mat = MatRef::from_column_major_slice(&done[base..base + dld * dw], dld, dw);
+        let p0 = dpat.partition_point(|&i| i < b);
+        let p1 = p0 + dpat[p0..].partition_point(|&i| i < e);
+        let rows = &dpat[p0..];
+        let (m, kk) = (rows.len(), p1 - p0);
+        let a = ld_mat.subrows(dw + p0, m);
+        let bt = ld_mat.subrows(dw + p0, kk).transpose();
+        let par = if m * kk * dw > SEQ_PRODUCT { par } else { Par::Seq };
+        let r0 = work.map[rows[0]];
+        if work.map[rows[m - 1]] - r0 == m - 1 {
+            let c0 = rows[0] - b;
+            let target =
+                MatMut::from_column_major_slice_mut(blk, ld, w).submatrix_mut(r0, c0, m, kk);
+            matmul(target, Accum::Add, a, bt, -1.0, par);
+            continue;
+        }
+        let prod = MatMut::from_column_major_slice_mut(&mut work.product[..m * kk], m, kk);
+        let accum = if g == 0 { Accum::Replace } else { Accum::Add };
+        matmul(prod, accum, a, bt, 1.0, par);
+        scattered = Some((rows, kk));
     }
-    let prod = &mut work.product[..m * kk];
-    matmul(
-        MatMut::from_column_major_slice_mut(prod, m, kk),
-        Accum::Replace,
-        a,
-        bt,
-        1.0,
-        par,
-    );
-    for (c, pc) in prod.chunks_exact(m).enumerate() {
+    let Some((rows, kk)) = scattered else { return };
+    let m = rows.len();
+    for (c, pc) in work.product[..m * kk].chunks_exact(m).enumerate() {
         let col = &mut blk[(rows[c] - b) * ld..(rows[c] - b + 1) * ld];
         for (&i, &v) in rows[c..].iter().zip(&pc[c..]) {
             col[work.map[i]] -= v;

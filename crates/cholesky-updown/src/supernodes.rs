@@ -44,6 +44,8 @@ pub struct Supernodes {
     pattern: Vec<usize>,
     /// `val_ptr[s]`: offset of its value block; `val_ptr[ns]`: total length.
     val_ptr: Vec<usize>,
+    /// `family[s]`: the supernode of faer's analysis that panel `s` was cut from.
+    family: Vec<usize>,
 }
 
 impl Supernodes {
@@ -57,6 +59,7 @@ impl Supernodes {
             pattern_ptr: vec![0],
             pattern: Vec::new(),
             val_ptr: vec![0],
+            family: Vec::new(),
         };
         for s in 0..sym.n_supernodes() {
             let (b, e) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
@@ -71,6 +74,7 @@ impl Supernodes {
                 out.begin.push(pe);
                 out.pattern_ptr.push(out.pattern.len());
                 out.val_ptr.push(out.val_ptr.last().unwrap() + ld * w);
+                out.family.push(s);
                 pb = pe;
             }
         }
@@ -119,6 +123,14 @@ impl Supernodes {
         *self.val_ptr.last().unwrap()
     }
 
+    /// The uncut supernode panel `s` belongs to. The panels of one uncut supernode are
+    /// consecutive and share the rows below it: a supernode outside it that has rows of
+    /// one panel's pattern among its columns has the same rows of every panel's.
+    #[inline]
+    pub fn family(&self, s: usize) -> usize {
+        self.family[s]
+    }
+
     /// Row indices stored (the patterns' total length).
     pub fn len_pattern(&self) -> usize {
         self.pattern.len()
@@ -126,7 +138,11 @@ impl Supernodes {
 
     /// Bytes of this structure.
     pub fn bytes(&self) -> usize {
-        8 * (self.begin.len() + self.pattern_ptr.len() + self.pattern.len() + self.val_ptr.len())
+        8 * (self.begin.len()
+            + self.pattern_ptr.len()
+            + self.pattern.len()
+            + self.val_ptr.len()
+            + self.family.len())
     }
 }
 

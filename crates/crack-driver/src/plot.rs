@@ -319,7 +319,14 @@ where
         .map_err(|e| err(&e))?;
     for (k, (name, points)) in names.iter().zip(series).enumerate() {
         let color = PALETTE[k % PALETTE.len()];
-        let style = color.stroke_width(2);
+        // A 2-pixel line's miter joins overshoot at the sharp corners of a series denser
+        // than the pixels (e.g. below zero for a series of positive times), a 1-pixel one
+        // does not.
+        let style = color.stroke_width(if points.len() > PLOT_SIZE.0 as usize / 4 {
+            1
+        } else {
+            2
+        });
         chart
             .draw_series(LineSeries::new(points.iter().copied(), style))
             .map_err(|e| err(&e))?
