@@ -45,14 +45,7 @@ pub(crate) fn tessellate(
             false,
         )
     }))
-    .map_err(|payload| {
-        let msg = payload
-            .downcast_ref::<&str>()
-            .map(|s| (*s).to_owned())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".to_owned());
-        MeshError::Tessellation(format!("meshless_voronoi panicked: {msg}"))
-    })?;
+    .map_err(panicked)?;
 
     if voronoi.cells().len() != n {
         return Err(MeshError::Tessellation(format!(
@@ -95,6 +88,16 @@ pub(crate) fn tessellate(
         boundary,
         facets,
     })
+}
+
+/// The error for a panic of `meshless_voronoi` caught with `catch_unwind`.
+pub(crate) fn panicked(payload: Box<dyn std::any::Any + Send>) -> MeshError {
+    let msg = payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".to_owned());
+    MeshError::Tessellation(format!("meshless_voronoi panicked: {msg}"))
 }
 
 /// The box side a boundary face lies on, found from its centroid.
