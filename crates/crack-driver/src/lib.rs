@@ -12,6 +12,8 @@
 //! - [`certify`]: certified early stopping of the elastic-prediction solves.
 //! - [`results`]: the HDF5 result file, crash-safe checkpoints and resume.
 //! - [`error`]: [`error::DriverError`], what failed in building, running or writing a run.
+//! - [`vtk`], [`plot`]: ParaView files and PNG figures of result files; [`facets`]: the
+//!   crack facets they draw, as polygons.
 //!
 //! # References
 //! S. Gavoille, A. Delaplace, C. Rey, "Application of a recycling Krylov subspace strategy
@@ -22,6 +24,7 @@ pub mod certify;
 pub mod config;
 pub mod connectivity;
 pub mod error;
+pub mod facets;
 pub mod model;
 pub mod plot;
 pub mod results;

@@ -81,7 +81,8 @@ enum Command {
         step: Option<usize>,
     },
     /// Draw PNG figures of result files: force-displacement, iterations per system
-    /// (several files overlaid) and the crack picture of the first file.
+    /// (several files overlaid) and the crack pictures of the first file (3D: an
+    /// isometric view and two cut planes).
     Plot {
         /// Result files.
         #[arg(long = "in", required = true, num_args = 1..)]
@@ -274,6 +275,9 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 s.broken_bonds,
                 s.frames
             );
+            if let crack_driver::facets::FacetShape::StandIn { reason } = &s.facets {
+                println!("crack facets drawn as stand-in hexagons: {reason}");
+            }
         }
         Command::Plot { input, out } => plot(&input, &out)?,
         Command::PlotSweep {
@@ -475,9 +479,15 @@ fn plot(inputs: &[PathBuf], out: &std::path::Path) -> anyhow::Result<()> {
         &format!("{title}: iterations per system"),
         "iterations",
     )?;
-    plot::crack_picture(&inputs[0], &out.join("crack.png"))?;
+    let pictures = plot::crack_pictures(&inputs[0], out)?;
+    let names: Vec<String> = pictures
+        .iter()
+        .filter_map(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .collect();
     println!(
-        "wrote force_displacement.png, iterations.png, crack.png to {}",
+        "wrote force_displacement.png, iterations.png, {} to {}",
+        names.join(", "),
         out.display()
     );
     Ok(())

@@ -8,7 +8,7 @@
 //! |--------------------|--------------------------|--------------------------|------|
 //! | `particles.vtu`    | nuclei                   | one vertex per particle  | point: `displacement` (3), `rotation` (3), `cell_measure`, `fragment` |
 //! | `bonds.vtu`        | nuclei                   | a line per intact bond   | cell: `bond`, `facet_measure` |
-//! | `cracks.vtu`       | facet corners            | a facet per broken bond  | cell: `bond`, `break_step`, `facet_measure` |
+//! | `cracks.vtu`       | facet vertices           | a facet per broken bond  | cell: `bond`, `break_step`, `facet_measure` |
 //! | `crack.pvd`        | —                        | —                        | time series of `cracks_KKKK.vtu` |
 //! | `cracks_KKKK.vtu`  | as `cracks.vtu`          | bonds broken after `K` steps | as `cracks.vtu` |
 //! | `notch.vtu`        | notch ends               | a line per notch         | cell: `notch` |
@@ -35,15 +35,24 @@
 //!
 //! # Crack facets
 //!
-//! The result file stores each facet's measure, centroid and normal but not its polygon, so
-//! the crack is drawn with stand-ins of the right size, position and orientation:
+//! Each broken bond is one cell of `cracks.vtu` and of the `cracks_KKKK.vtu` frames: its
+//! Voronoi facet, the surface the crack opened between the two particles (see
+//! [`crate::facets`]).
 //!
-//! - 2D: the segment `c ± (ℓ/2)·t`, with `c` the centroid, `ℓ` the facet length and `t` the
-//!   normal turned by 90°. This is the exact facet when the facet is straight (it is, for a
-//!   Voronoi tessellation) and `c` is its midpoint.
-//! - 3D: a regular hexagon of area `A` (the facet area) centred at `c` in the plane normal to
-//!   the facet normal. Its in-plane orientation is arbitrary (fixed by the normal alone), so
-//!   neighbouring hexagons overlap or leave gaps; a macro-crack still reads as one surface.
+//! - 2D: a `VTK_LINE`, the facet segment.
+//! - 3D: a `VTK_POLYGON`, the planar convex facet polygon, vertices counterclockwise about
+//!   the normal from the bond's first particle to its second. The result file does not store
+//!   the polygons: they are recomputed from its nuclei and the box of its configuration, only
+//!   for the broken bonds, and checked against the stored facet areas and centroids. The
+//!   cracks of a run thus tile the crack surface without gaps or overlaps. Recomputing keeps
+//!   result files small: stored, the polygons would add some 130 bytes per bond (58 MB for
+//!   PB's 440 000 bonds, more than the rest of the file, rewritten at every checkpoint),
+//!   while building the broken bonds' cells takes a fraction of a second.
+//!
+//! A 3D file whose polygons cannot be recomputed (no configuration, e.g. written by another
+//! program) gets stand-ins: a regular hexagon of the facet's area centred at its centroid in
+//! the facet plane, in an arbitrary in-plane orientation. [`VtkSummary::facets`] says which,
+//! and `crack vtk` prints it.
 //!
 //! # Time series
 //!
@@ -69,7 +78,8 @@ use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use crate::config::NotchConfig;
-use crate::results::{FinalState, MeshData, ResultsError, StepRecord, read_results};
+use crate::facets::{FacetShape, Facets, facets_of};
+use crate::results::{FinalState, MeshData, ResultsError, RunMeta, StepRecord, read_results};
 
 /// Most frames of a `crack.pvd` time series (about; the last step is always added).
 pub const MAX_FRAMES: usize = 200;
@@ -98,6 +108,9 @@ pub struct VtkSummary {
     pub frames: usize,
     /// Steps between two frames of the series (0 when a single step was requested).
     pub stride: usize,
+    /// Whether the crack cells are the Voronoi facets or stand-ins (see
+    /// [`crate::facets`]).
+    pub facets: FacetShape,
 }
 
 /// Errors of [`write_vtk`].
@@ -151,7 +164,7 @@ pub fn write_vtk(
     step: Option<usize>,
 ) -> Result<VtkSummary, VtkError> {
     let (meta, mesh, steps, final_state) = read_results(result)?;
-    let mut summary = write_vtk_data(meta.dim, &mesh, &steps, &final_state, out_dir, step)?;
+    let mut summary = write_vtk_data(&meta, &mesh, &steps, &final_state, out_dir, step)?;
     let notches = notches_of(&meta.config_toml);
     if !notches.is_empty() {
         let path = out_dir.join("notch.vtu");
@@ -187,7 +200,8 @@ fn notch_vtu(notches: &[NotchConfig]) -> String {
 }
 
 /// [`write_vtk`] on data already in memory, e.g. the parts returned by
-/// [`read_results`]; `dim` is [`RunMeta::dim`](crate::results::RunMeta::dim).
+/// [`read_results`] (`meta` gives the dimension and, in 3D, the box of the facet polygons),
+/// without `notch.vtu`.
 ///
 /// # Errors
 ///
@@ -195,17 +209,18 @@ fn notch_vtu(notches: &[NotchConfig]) -> String {
 ///
 /// # Panics
 ///
-/// If `dim` is not 2 or 3, or the mesh arrays have inconsistent lengths (as
+/// If `meta.dim` is not 2 or 3, or the mesh arrays have inconsistent lengths (as
 /// [`read_results`] never returns).
 #[track_caller]
 pub fn write_vtk_data(
-    dim: u32,
+    meta: &RunMeta,
     mesh: &MeshData,
     steps: &[StepRecord],
     final_state: &FinalState,
     out_dir: &Path,
     step: Option<usize>,
 ) -> Result<VtkSummary, VtkError> {
+    let dim = meta.dim;
     assert!(dim == 2 || dim == 3, "dim = {dim}, expected 2 or 3");
     let nb = mesh.bonds.len();
     assert!(
@@ -237,6 +252,15 @@ pub fn write_vtk_data(
         None => steps.len(),
     };
     let broken = history.broken_after(snapshot_step);
+    // Every bond of any frame: those of the final state and of the step records.
+    let mut ever: Vec<usize> = (0..nb).filter(|&b| final_state.broken[b] != 0).collect();
+    ever.extend(
+        steps
+            .iter()
+            .map(|s| s.broken_bond as usize)
+            .filter(|&b| b < nb),
+    );
+    let facets = facets_of(meta, mesh, &ever);
 
     let mut files = Vec::new();
     let mut write = |name: &str, text: &str| -> Result<(), VtkError> {
@@ -250,7 +274,10 @@ pub fn write_vtk_data(
         &particles_vtu(dim, mesh, final_state, &broken),
     )?;
     write("bonds.vtu", &bonds_vtu(mesh, &broken))?;
-    write("cracks.vtu", &cracks_vtu(dim, mesh, &broken, &history))?;
+    write(
+        "cracks.vtu",
+        &cracks_vtu(dim, mesh, &broken, &history, &facets),
+    )?;
 
     let (mut frames, mut stride) = (0, 0);
     if step.is_none() {
@@ -270,7 +297,7 @@ pub fn write_vtk_data(
             let name = format!("cracks_{k:0width$}.vtu");
             write(
                 &name,
-                &cracks_vtu(dim, mesh, &history.broken_after(k), &history),
+                &cracks_vtu(dim, mesh, &history.broken_after(k), &history, &facets),
             )?;
             let _ = writeln!(
                 pvd,
@@ -291,7 +318,22 @@ pub fn write_vtk_data(
         step: snapshot_step,
         frames,
         stride,
+        facets: facets.shape,
     })
+}
+
+/// The 1-based step at which each of `bonds` bonds broke, from the step records; −1 for a
+/// bond no record names (intact, or broken by a multi-break step after its first bond).
+pub(crate) fn break_steps(steps: &[StepRecord], bonds: usize) -> Vec<i64> {
+    let mut break_step = vec![-1i64; bonds];
+    for (i, s) in steps.iter().enumerate() {
+        if let Some(b) = break_step.get_mut(s.broken_bond as usize)
+            && *b < 0
+        {
+            *b = i as i64 + 1;
+        }
+    }
+    break_step
 }
 
 /// The breaking order of a run.
@@ -304,18 +346,10 @@ struct History<'a> {
 
 impl<'a> History<'a> {
     fn new(steps: &'a [StepRecord], final_state: &'a FinalState) -> Self {
-        let mut break_step = vec![-1i64; final_state.broken.len()];
-        for (i, s) in steps.iter().enumerate() {
-            if let Some(b) = break_step.get_mut(s.broken_bond as usize)
-                && *b < 0
-            {
-                *b = i as i64 + 1;
-            }
-        }
         Self {
             steps,
             final_state,
-            break_step,
+            break_step: break_steps(steps, final_state.broken.len()),
         }
     }
 
@@ -562,21 +596,24 @@ fn bonds_vtu(mesh: &MeshData, broken: &[bool]) -> String {
     piece.to_xml()
 }
 
-fn cracks_vtu(dim: u32, mesh: &MeshData, broken: &[bool], history: &History<'_>) -> String {
+fn cracks_vtu(
+    dim: u32,
+    mesh: &MeshData,
+    broken: &[bool],
+    history: &History<'_>,
+    facets: &Facets,
+) -> String {
     let mut piece = Piece::default();
     let mut id = Vec::new();
     let mut step = Vec::new();
     let mut measure = Vec::new();
     for b in (0..broken.len()).filter(|&b| broken[b]) {
-        let corners = facet_polygon(
-            dim,
-            mesh.facet_centroid[b],
-            mesh.facet_normal[b],
-            mesh.facet_measure[b],
-        );
+        let corners = facets
+            .polygon(b)
+            .expect("every broken bond of a frame has a polygon");
         let first = piece.points.len();
         let n = corners.len();
-        piece.points.extend(corners);
+        piece.points.extend_from_slice(corners);
         piece.add_cell(
             if dim == 2 { VTK_LINE } else { VTK_POLYGON },
             first..first + n,
@@ -591,61 +628,6 @@ fn cracks_vtu(dim: u32, mesh: &MeshData, broken: &[bool], history: &History<'_>)
         Array::f64("facet_measure", 1, measure),
     ];
     piece.to_xml()
-}
-
-/// The stand-in of a facet (see the module documentation): 2 segment ends in 2D, the 6
-/// corners of a regular hexagon of the facet's area in 3D.
-pub(crate) fn facet_polygon(dim: u32, c: [f64; 3], n: [f64; 3], measure: f64) -> Vec<[f64; 3]> {
-    if dim == 2 {
-        let h = 0.5 * measure;
-        let (tx, ty) = (-n[1], n[0]);
-        return vec![
-            [c[0] - h * tx, c[1] - h * ty, 0.0],
-            [c[0] + h * tx, c[1] + h * ty, 0.0],
-        ];
-    }
-    let (t1, t2) = tangents(n);
-    // Area of a regular hexagon of circumradius r: (3√3/2) r².
-    let r = (2.0 * measure.max(0.0) / (3.0 * 3f64.sqrt())).sqrt();
-    (0..6)
-        .map(|k| {
-            let a = std::f64::consts::FRAC_PI_3 * k as f64;
-            let (s, co) = a.sin_cos();
-            std::array::from_fn(|i| c[i] + r * (co * t1[i] + s * t2[i]))
-        })
-        .collect()
-}
-
-/// Two unit vectors completing the unit normal `n` to an orthonormal basis.
-fn tangents(n: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let norm = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-    let n = if norm > 0.0 {
-        n.map(|x| x / norm)
-    } else {
-        [0.0, 0.0, 1.0]
-    };
-    // Cross with the axis least aligned with n, for a well-conditioned first tangent.
-    let k = (0..3)
-        .min_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs()))
-        .unwrap_or(0);
-    let mut e = [0.0; 3];
-    e[k] = 1.0;
-    let t1 = normalize(cross(n, e));
-    let t2 = cross(n, t1);
-    (t1, t2)
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn normalize(a: [f64; 3]) -> [f64; 3] {
-    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    a.map(|x| x / n)
 }
 
 /// Connected components of the intact-bond graph, numbered by decreasing size (ties: by
@@ -689,25 +671,6 @@ fn fragments(p: usize, bonds: &[[u32; 2]], broken: &[bool]) -> Vec<i64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn hexagon_has_the_facet_area_and_lies_in_its_plane() {
-        let n = normalize([0.3, -0.5, 0.8]);
-        let c = [1.0, 2.0, 3.0];
-        let pts = facet_polygon(3, c, n, 2.5);
-        // Shoelace in 3D: half the norm of the sum of cross products about the centroid.
-        let mut s = [0.0; 3];
-        for k in 0..6 {
-            let a: [f64; 3] = std::array::from_fn(|i| pts[k][i] - c[i]);
-            let b: [f64; 3] = std::array::from_fn(|i| pts[(k + 1) % 6][i] - c[i]);
-            let x = cross(a, b);
-            (0..3).for_each(|i| s[i] += x[i]);
-            let dot: f64 = (0..3).map(|i| a[i] * n[i]).sum();
-            assert!(dot.abs() < 1e-12, "corner off the plane by {dot}");
-        }
-        let area = 0.5 * (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
-        assert!((area - 2.5).abs() < 1e-12, "area {area}");
-    }
 
     #[test]
     fn fragments_are_numbered_by_size() {

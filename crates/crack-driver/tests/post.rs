@@ -10,8 +10,13 @@ use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crack_driver::config::RunConfig;
+use crack_driver::facets::FacetShape;
 use crack_driver::plot;
-use crack_driver::results::{FinalState, MeshData, ResultWriter, RunMeta, StepRecord};
+use crack_driver::results::{
+    FinalState, MeshData, ResultWriter, RunMeta, StepRecord, read_results,
+};
+use crack_driver::run::{RunOptions, run as run_problem};
 use crack_driver::vtk::{self, VtkError};
 
 /// A fresh, empty directory for one test under Cargo's per-target scratch directory.
@@ -139,6 +144,7 @@ struct Vtu {
     cells: usize,
     coords: Vec<f64>,
     connectivity: Vec<usize>,
+    offsets: Vec<usize>,
     types: Vec<u8>,
     point_data: Vec<(String, usize, Vec<f64>)>,
     cell_data: Vec<(String, usize, Vec<f64>)>,
@@ -151,6 +157,15 @@ impl Vtu {
 
     fn point(&self, name: &str) -> &[f64] {
         &self.point_data.iter().find(|a| a.0 == name).unwrap().2
+    }
+
+    /// The points of cell `k`.
+    fn cell_points(&self, k: usize) -> Vec<[f64; 3]> {
+        let start = if k == 0 { 0 } else { self.offsets[k - 1] };
+        self.connectivity[start..self.offsets[k]]
+            .iter()
+            .map(|&p| std::array::from_fn(|a| self.coords[3 * p + a]))
+            .collect()
     }
 }
 
@@ -232,6 +247,7 @@ fn read_vtu(path: &Path) -> Vtu {
         cells,
         coords,
         connectivity,
+        offsets,
         types,
         point_data,
         cell_data,
@@ -535,8 +551,10 @@ fn crack_pictures() {
     let r = run(&dir3, 3, 5, &[0, 7, 30, 44], None);
     let png = dir3.join("crack3d.png");
     plot::crack_picture(&r.path, &png).unwrap();
-    let (w, h) = png_size(&png);
-    assert!(w >= 900 && h >= 900, "{w}×{h}");
+    assert_eq!(png_size(&png), plot::CRACK_3D_SIZE);
+    // Without a configuration the facets are stand-ins, drawn all the same.
+    let files = plot::crack_pictures(&r.path, &dir3.join("all")).unwrap();
+    assert_eq!(files.len(), 3);
 
     assert!(matches!(
         plot::crack_picture(&dir.join("missing.h5"), &png),
@@ -547,6 +565,174 @@ fn crack_pictures() {
         plot::crack_picture(&r.path, &dir.join("no-dir").join("x.png")),
         Err(plot::PlotError::Draw { .. })
     ));
+}
+
+/// The RGB pixels of a PNG file.
+fn png_pixels(path: &Path) -> Vec<[u8; 3]> {
+    let decoder = png::Decoder::new(fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    assert!(channels >= 3, "{}: {:?}", path.display(), info.color_type);
+    buf[..info.buffer_size()]
+        .chunks(channels)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect()
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|k| a[k] - b[k])
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Area and area centroid of a convex polygon, by the triangle fan from its first vertex.
+fn polygon_area(p: &[[f64; 3]]) -> (f64, [f64; 3]) {
+    let (mut area, mut c) = (0.0, [0.0; 3]);
+    for k in 1..p.len() - 1 {
+        let (u, v) = (sub(p[k], p[0]), sub(p[k + 1], p[0]));
+        let t = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let a = 0.5 * norm(t);
+        for d in 0..3 {
+            c[d] += a * (p[0][d] + p[k][d] + p[k + 1][d]) / 3.0;
+        }
+        area += a;
+    }
+    (area, c.map(|x| x / area))
+}
+
+/// A real 3D run, PB at 6³ cells to failure: the crack cells of the VTK files are the
+/// Voronoi facets of the broken bonds, and the crack pictures are drawn.
+#[test]
+fn pb_run_gives_voronoi_crack_facets_and_pictures() {
+    let dir = scratch("pb-facets");
+    let mut config = RunConfig::builtin("pb").unwrap();
+    config.scale_cells(&[6, 6, 6]).unwrap();
+    let h5 = dir.join("pb.h5");
+    let options = RunOptions::new("direct-update".parse().unwrap(), h5.clone());
+    run_problem(&config, &options).unwrap();
+    let (meta, mesh, steps, final_state) = read_results(&h5).unwrap();
+    assert_eq!(meta.dim, 3);
+    // The stored mesh is the one its configuration generates: the lattice is deterministic.
+    let p = &config.problem;
+    let spec = lattice_mesh::BoxSpec {
+        dim: 3,
+        cells: [p.cells[0], p.cells[1], p.cells[2]],
+        h: p.h,
+        disorder: p.disorder,
+        seed: p.seed,
+    };
+    let lattice = lattice_mesh::generate(&spec).unwrap();
+    assert_eq!(lattice.nuclei, mesh.nuclei);
+    let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
+    assert_eq!(pairs, mesh.bonds);
+
+    let out = dir.join("vtk");
+    let s = vtk::write_vtk(&h5, &out, None).unwrap();
+    assert_eq!(s.facets, FacetShape::Voronoi);
+    let broken: Vec<usize> = (0..mesh.bonds.len())
+        .filter(|&b| final_state.broken[b] != 0)
+        .collect();
+    assert!(broken.len() > 20, "{} broken bonds", broken.len());
+    let cracks = read_vtu(&out.join("cracks.vtu"));
+    assert_eq!(cracks.cells, broken.len());
+    assert!(cracks.types.iter().all(|&t| t == 7), "VTK_POLYGON cells");
+    let extent = [6.0 * p.h; 3];
+    let tol = 1e-9 * p.h;
+    for (k, &b) in cracks.cell("bond").iter().enumerate() {
+        let b = b as usize;
+        let polygon = cracks.cell_points(k);
+        assert!(polygon.len() >= 3);
+        let (area, centroid) = polygon_area(&polygon);
+        let measure = mesh.facet_measure[b];
+        assert!(
+            (area - measure).abs() <= 1e-9 * measure,
+            "bond {b}: polygon area {area}, facet_measure {measure} (relative 1e-9)"
+        );
+        assert!(
+            norm(sub(centroid, mesh.facet_centroid[b])) <= tol,
+            "bond {b}: centroid {centroid:?}, stored {:?}",
+            mesh.facet_centroid[b]
+        );
+        let [i, j] = mesh.bonds[b].map(|x| x as usize);
+        for v in &polygon {
+            let (di, dj) = (norm(sub(*v, mesh.nuclei[i])), norm(sub(*v, mesh.nuclei[j])));
+            assert!(
+                (di - dj).abs() <= tol,
+                "bond {b}: vertex {v:?} off the bisector"
+            );
+            assert!(
+                (0..3).all(|d| (-tol..=extent[d] + tol).contains(&v[d])),
+                "{v:?}"
+            );
+            // A Voronoi vertex of cells i and j: no nucleus is nearer (a stand-in hexagon
+            // of the same area, centroid and plane fails here).
+            let nearest = mesh
+                .nuclei
+                .iter()
+                .map(|&x| norm(sub(*v, x)))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest >= di - tol,
+                "bond {b}: vertex {v:?} is nearer to another nucleus"
+            );
+        }
+    }
+    // After one step: the facet of the first step's bond alone.
+    let one = dir.join("vtk-1");
+    vtk::write_vtk(&h5, &one, Some(1)).unwrap();
+    let first = read_vtu(&one.join("cracks.vtu"));
+    assert_eq!(first.cell("bond"), &[f64::from(steps[0].broken_bond)]);
+    assert_eq!(first.cell_points(0).len(), first.points);
+    assert!(first.points >= 3);
+
+    // The pictures: crack.png and the two cuts, each of the 3D size and coloured.
+    let plots = dir.join("plots");
+    let files = plot::crack_pictures(&h5, &plots).unwrap();
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["crack.png", "crack-cut-z.png", "crack-cut-x.png"]);
+    for f in &files {
+        assert_eq!(png_size(f), plot::CRACK_3D_SIZE, "{}", f.display());
+        let (w, _) = plot::CRACK_3D_SIZE;
+        // Coloured (not grey) pixels of the picture, left of the colour-bar strip: the
+        // facets or their traces.
+        let coloured = png_pixels(f)
+            .iter()
+            .enumerate()
+            .filter(|(k, c)| {
+                (*k as u32 % w) < w - 140 && c.iter().max().unwrap() - c.iter().min().unwrap() > 40
+            })
+            .count();
+        let least = if names[0] == f.file_name().unwrap().to_string_lossy() {
+            50_000
+        } else {
+            1_000
+        };
+        assert!(
+            coloured > least,
+            "{}: {coloured} coloured pixels, expected more than {least}",
+            f.display()
+        );
+    }
+    // An output directory that cannot be created is an error naming it.
+    let blocker = dir.join("a-file");
+    fs::write(&blocker, "not a directory").unwrap();
+    match plot::crack_pictures(&h5, &blocker.join("plots")) {
+        Err(e @ plot::PlotError::Io { .. }) => {
+            assert!(e.to_string().contains("a-file/plots"), "{e}");
+        }
+        other => panic!("expected PlotError::Io, got {other:?}"),
+    }
 }
 
 /// Post-processes a real result file: `CRACK_POST_RESULT=run.h5 cargo test -p crack-driver

@@ -22,8 +22,8 @@
 //! 2D mode is available through [`generate_with`] and [`Backend::Meshless`] and is used as
 //! an independent check of the former.
 //!
-//! The facet polygons themselves are not kept (a 3D lattice would need some 80 bytes per bond
-//! more); [`facet_polygons`] computes those of any set of bonds from the nuclei and the box.
+//! The facet polygons themselves are not kept (in 3D about 130 bytes more per bond);
+//! [`facet_polygons`] computes those of any set of bonds from the nuclei and the box.
 //!
 //! Facets whose measure is at most [`FACET_TOLERANCE`]` · h^(dim−1)` are point contacts
 //! (e.g. diagonal neighbours of a regular grid, where four cells meet at a corner) and
