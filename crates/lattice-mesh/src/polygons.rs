@@ -43,9 +43,12 @@ const DUPLICATE_VERTEX: f64 = 1e-12;
 /// extent[1]] × [0, extent[2]]`.
 ///
 /// `nuclei` and `extent` are those of a 3D [`Lattice`](crate::Lattice) (`lattice.nuclei`,
-/// `lattice.extent`), or of a stored copy of it. Each polygon lists its vertices
-/// counterclockwise about the direction from nucleus `a` to nucleus `b`; see the
-/// [module documentation](self) for how they are found. A 2D facet needs no such call: it is
+/// `lattice.extent`), or of a stored copy of it. Only the cells `min(a, b)` are built (the
+/// other nuclei still clip them), so the cost grows with the number of pairs, not with the
+/// lattice. Each polygon is the face of cell `min(a, b)` on the bisector plane of the two
+/// nuclei, the face whose area and centroid [`generate`](crate::generate) stores, with its
+/// vertices counterclockwise about the direction from nucleus `a` to nucleus `b` and
+/// repeated corners (cospherical nuclei) merged. A 2D facet needs no such call: it is
 /// the segment of length `facet_measure` through `facet_centroid`, perpendicular to `normal`.
 ///
 /// # Errors
