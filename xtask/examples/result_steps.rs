@@ -68,8 +68,15 @@ fn run(args: &[String]) -> Result<(), String> {
     }
     for (i, s) in steps.iter().enumerate() {
         out.push_str(&format!(
-            "step\t{i}\t{:?}\t{:?}\t{}\t{:?}\t{}\n",
-            s.force, s.displacement, s.iterations, s.solve_time, s.n_broken
+            "step\t{i}\t{:?}\t{:?}\t{}\t{:?}\t{}\t{:?}\t{:?}\t{:?}\n",
+            s.force,
+            s.displacement,
+            s.iterations,
+            s.solve_time,
+            s.n_broken,
+            s.update_time,
+            s.criterion_time,
+            s.step_time
         ));
     }
     for (b, _) in state.broken.iter().enumerate().filter(|(_, x)| **x != 0) {

@@ -551,6 +551,7 @@ impl UpdatableCholesky {
             return Err(UpdownError::NoFactor);
         }
         let t0 = Instant::now();
+        self.stats.last_update_seconds = 0.0;
         self.check_change(change)?;
         let m = change.dofs.len();
         if m == 0 {

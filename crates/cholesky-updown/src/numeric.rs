@@ -236,7 +236,11 @@ fn subtract_descendants(
         let (m, kk) = (rows.len(), p1 - p0);
         let a = ld_mat.subrows(dw + p0, m);
         let bt = ld_mat.subrows(dw + p0, kk).transpose();
-        let par = if m * kk * dw > SEQ_PRODUCT { par } else { Par::Seq };
+        let par = if m * kk * dw > SEQ_PRODUCT {
+            par
+        } else {
+            Par::Seq
+        };
         let r0 = work.map[rows[0]];
         if work.map[rows[m - 1]] - r0 == m - 1 {
             let c0 = rows[0] - b;

@@ -34,6 +34,9 @@
 //! | `/steps/solve_time`     | f64   | `[S]`    |
 //! | `/steps/rel_residual`   | f64   | `[S]`    |
 //! | `/steps/n_broken`       | u32   | `[S]`    |
+//! | `/steps/update_time`    | f64   | `[S]`    |
+//! | `/steps/criterion_time` | f64   | `[S]`    |
+//! | `/steps/step_time`      | f64   | `[S]`    |
 //! | `/final/displacement`   | f64   | `[P, q]` |
 //! | `/final/broken`         | u8    | `[B]`    |
 //! | `/final/fragments`      | u32   | `[K, 2]` |
@@ -228,6 +231,15 @@ pub struct StepRecord {
     /// Number of bonds broken at this step (`/steps/n_broken`): 1 with elastic prediction,
     /// possibly more with monotonic loading.
     pub n_broken: u32,
+    /// Seconds of `solve_time` absorbing the broken bonds in the factor (`direct-update`:
+    /// the up/downdate sweep with the forward substitution fused into it; 0 otherwise).
+    pub update_time: f64,
+    /// Seconds evaluating the breaking criterion over the intact bonds.
+    pub criterion_time: f64,
+    /// Wall time of the step from the start of its solve to its record: solve,
+    /// reaction, criterion, breaking the bonds (and pinning fragments). The result file's
+    /// writing and checkpoints are not in it.
+    pub step_time: f64,
 }
 
 /// State of the run at the last checkpoint, or at its end, written under `/final`.
@@ -916,6 +928,14 @@ fn write_contents(
     dataset(&g, "solve_time", &[s], &column(steps, |r| r.solve_time))?;
     dataset(&g, "rel_residual", &[s], &column(steps, |r| r.rel_residual))?;
     dataset(&g, "n_broken", &[s], &column(steps, |r| r.n_broken))?;
+    dataset(&g, "update_time", &[s], &column(steps, |r| r.update_time))?;
+    dataset(
+        &g,
+        "criterion_time",
+        &[s],
+        &column(steps, |r| r.criterion_time),
+    )?;
+    dataset(&g, "step_time", &[s], &column(steps, |r| r.step_time))?;
 
     let g = group(file, "final")?;
     dataset(
@@ -1065,28 +1085,7 @@ fn read_layout(file: &File) -> Result<Contents, String> {
         facet_normal,
     };
 
-    let g = get_group(file, "steps")?;
-    let (broken_bond, s) = get_data::<u32>(&g, "broken_bond", &[None])?;
-    let n = Some(s[0]);
-    let (load_factor, _) = get_data::<f64>(&g, "load_factor", &[n])?;
-    let (force, _) = get_data::<f64>(&g, "force", &[n])?;
-    let (displacement, _) = get_data::<f64>(&g, "displacement", &[n])?;
-    let (iterations, _) = get_data::<u32>(&g, "iterations", &[n])?;
-    let (solve_time, _) = get_data::<f64>(&g, "solve_time", &[n])?;
-    let (rel_residual, _) = get_data::<f64>(&g, "rel_residual", &[n])?;
-    let (n_broken, _) = get_data::<u32>(&g, "n_broken", &[n])?;
-    let steps = (0..s[0])
-        .map(|i| StepRecord {
-            broken_bond: broken_bond[i],
-            load_factor: load_factor[i],
-            force: force[i],
-            displacement: displacement[i],
-            iterations: iterations[i],
-            solve_time: solve_time[i],
-            rel_residual: rel_residual[i],
-            n_broken: n_broken[i],
-        })
-        .collect();
+    let steps = read_steps(&get_group(file, "steps")?)?;
 
     let g = get_group(file, "final")?;
     let (displacement, _) = get_data::<f64>(&g, "displacement", &[Some(p), None])?;
@@ -1107,6 +1106,47 @@ fn read_layout(file: &File) -> Result<Contents, String> {
         final_state,
         checkpoint_every: usize::try_from(checkpoint_every).unwrap_or(usize::MAX),
     })
+}
+
+/// The `/steps` records; the time split of a step (`update_time`, `criterion_time`,
+/// `step_time`) reads as 0 from files written without it.
+fn read_steps(g: &Group) -> Result<Vec<StepRecord>, String> {
+    let (broken_bond, s) = get_data::<u32>(g, "broken_bond", &[None])?;
+    let n = Some(s[0]);
+    let (load_factor, _) = get_data::<f64>(g, "load_factor", &[n])?;
+    let (force, _) = get_data::<f64>(g, "force", &[n])?;
+    let (displacement, _) = get_data::<f64>(g, "displacement", &[n])?;
+    let (iterations, _) = get_data::<u32>(g, "iterations", &[n])?;
+    let (solve_time, _) = get_data::<f64>(g, "solve_time", &[n])?;
+    let (rel_residual, _) = get_data::<f64>(g, "rel_residual", &[n])?;
+    let (n_broken, _) = get_data::<u32>(g, "n_broken", &[n])?;
+    let timing = |name: &str| -> Result<Vec<f64>, String> {
+        if g.link_exists(name) {
+            Ok(get_data::<f64>(g, name, &[n])?.0)
+        } else {
+            Ok(vec![0.0; s[0]])
+        }
+    };
+    let (update_time, criterion_time, step_time) = (
+        timing("update_time")?,
+        timing("criterion_time")?,
+        timing("step_time")?,
+    );
+    Ok((0..s[0])
+        .map(|i| StepRecord {
+            broken_bond: broken_bond[i],
+            load_factor: load_factor[i],
+            force: force[i],
+            displacement: displacement[i],
+            iterations: iterations[i],
+            solve_time: solve_time[i],
+            rel_residual: rel_residual[i],
+            n_broken: n_broken[i],
+            update_time: update_time[i],
+            criterion_time: criterion_time[i],
+            step_time: step_time[i],
+        })
+        .collect())
 }
 
 fn get_attr<T: H5Type>(file: &File, name: &str) -> Result<T, String> {

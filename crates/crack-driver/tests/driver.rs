@@ -701,3 +701,30 @@ fn a_pinned_fragment_keeps_the_iterations_and_the_crack_path() {
         "from two systems after the pin: SRKS-explicit {srks} iterations, PCG {pcg}"
     );
 }
+
+/// The per-step time split adds up: the update is part of the solve, and the step holds
+/// the solve and the criterion; only direct-update has an update, and every step after
+/// the first absorbs its bond in the factor.
+#[test]
+fn step_times_split_the_step() {
+    let config = small_p0(16, 12);
+    for solver in ["direct-update", "pcg"] {
+        let out = tmp(&format!("split-{solver}.h5"));
+        run_with(&config, solver, &out);
+        let (_, _, steps, _) = read_results(&out).unwrap();
+        assert_eq!(steps.len(), 12);
+        for (i, s) in steps.iter().enumerate() {
+            assert!(
+                s.update_time >= 0.0 && s.update_time <= s.solve_time,
+                "{solver} {i}"
+            );
+            assert!(s.criterion_time > 0.0, "{solver} {i}");
+            assert!(
+                s.step_time >= s.solve_time + s.criterion_time,
+                "{solver} {i}: {s:?}"
+            );
+            let updated = solver == "direct-update" && i > 0;
+            assert_eq!(s.update_time > 0.0, updated, "{solver} {i}: {s:?}");
+        }
+    }
+}

@@ -107,6 +107,9 @@ fn run(dir: &Path, dim: usize, n: usize, order: &[usize], extra: Option<usize>) 
             solve_time: 1e-3,
             rel_residual: 1e-9,
             n_broken,
+            update_time: 0.0,
+            criterion_time: 2e-4,
+            step_time: 1.5e-3,
         };
         writer
             .push(step, || FinalState {

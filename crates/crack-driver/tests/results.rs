@@ -103,6 +103,9 @@ fn step(i: usize, bonds: usize) -> StepRecord {
         solve_time: unit(k + 4) * 0.1,
         rel_residual: unit(k + 5) * 1e-10,
         n_broken: 1 + (mix(k + 6) % 3) as u32,
+        update_time: unit(k + 7) * 0.01,
+        criterion_time: unit(k + 8) * 0.02,
+        step_time: unit(k + 9) * 0.2,
     }
 }
 

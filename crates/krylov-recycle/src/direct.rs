@@ -101,16 +101,26 @@ impl DirectUpdateStrategy {
         same_f: bool,
         last_u: &[f64],
         u: &mut [f64],
+        update_s: &mut f64,
     ) -> (bool, bool) {
         match <&[SymBlock; 1]>::try_from(changes) {
             Ok([b]) if same_f => {
                 u.copy_from_slice(last_u);
-                match c.update_and_solve_change(b, u) {
+                let res = c.update_and_solve_change(b, u);
+                *update_s = c.stats().last_update_seconds;
+                match res {
                     Ok(()) => (false, true),
                     Err(_) => (true, false),
                 }
             }
-            _ => (changes.iter().any(|b| c.update(b).is_err()), false),
+            _ => {
+                let failed = changes.iter().any(|b| {
+                    let res = c.update(b);
+                    *update_s += c.stats().last_update_seconds;
+                    res.is_err()
+                });
+                (failed, false)
+            }
         }
     }
 
@@ -157,7 +167,8 @@ impl SequenceStrategy for DirectUpdateStrategy {
                 let t = Instant::now();
                 let same_f = self.last_u.len() == f.len() && self.last_f == f;
                 let failed;
-                (failed, solved) = Self::absorb(c, changes, same_f, &self.last_u, u);
+                (failed, solved) =
+                    Self::absorb(c, changes, same_f, &self.last_u, u, &mut info.update_s);
                 // `setup_s` holds the update, and the solve when done with it.
                 info.setup_s = t.elapsed().as_secs_f64();
                 failed

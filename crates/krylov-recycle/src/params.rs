@@ -463,6 +463,10 @@ pub struct SolveInfo {
     pub setup_s: f64,
     /// Seconds spent in the iterations.
     pub iter_s: f64,
+    /// [`Strategy::DirectUpdate`]: seconds of `setup_s` spent absorbing the changes in
+    /// the factor (the up/downdate sweeps, with the forward substitution of the correction
+    /// fused into the last one); 0 for the other strategies.
+    pub update_s: f64,
     /// Size of the recycled space in use (Ritz vectors for SRKS, directions for GIRKS).
     pub recycled: usize,
     /// Diagonal shift α of the incomplete Cholesky in use (`K + α·diag(K)` was

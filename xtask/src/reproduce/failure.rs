@@ -53,6 +53,11 @@ pub(super) struct Step {
     pub(super) displacement: f64,
     pub(super) iterations: f64,
     pub(super) solve_time: f64,
+    /// Of `solve_time`: absorbing the broken bond in the factor (`/steps/update_time`).
+    pub(super) update_time: f64,
+    /// `/steps/criterion_time` and `/steps/step_time`.
+    pub(super) criterion_time: f64,
+    pub(super) step_time: f64,
 }
 
 /// What `result_steps` printed about a result file.
@@ -81,11 +86,14 @@ impl Records {
             };
             match f[0] {
                 "meta" if f.len() == 3 => r.meta.push((f[1].into(), f[2].into())),
-                "step" if f.len() == 7 => r.steps.push(Step {
+                "step" if f.len() == 10 => r.steps.push(Step {
                     force: num(2)?,
                     displacement: num(3)?,
                     iterations: num(4)?,
                     solve_time: num(5)?,
+                    update_time: num(7)?,
+                    criterion_time: num(8)?,
+                    step_time: num(9)?,
                 }),
                 "broken" if f.len() == 4 => r.broken.push((num(2)?, num(3)?)),
                 _ => return Err(format!("line {}: unexpected `{line}`", n + 1)),
@@ -432,6 +440,25 @@ fn intro(s: &mut String, paper: &Paper, r: &FailureReport) {
     );
 }
 
+/// Medians over the systems after the first (whose solve is the factorisation) of the
+/// step's parts: the factor's update (sweep and fused forward substitution), the rest of
+/// the solve (the backward substitution), the criterion, and the rest of the step.
+fn split(steps: &[Step]) -> String {
+    let later = steps.get(1..).unwrap_or_default();
+    let med = |f: &dyn Fn(&Step) -> f64| {
+        let v: Vec<f64> = later.iter().map(f).collect();
+        quartiles(&v).map_or(f64::NAN, |q| q[1])
+    };
+    format!(
+        "update {} s + rest of the solve {} s + criterion {} s + other {} s; step {} s",
+        secs(med(&|s| s.update_time), 4),
+        secs(med(&|s| s.solve_time - s.update_time), 4),
+        secs(med(&|s| s.criterion_time), 4),
+        secs(med(&|s| s.step_time - s.solve_time - s.criterion_time), 4),
+        secs(med(&|s| s.step_time), 4),
+    )
+}
+
 /// The table of the run's numbers.
 fn table(s: &mut String, r: &FailureReport, journal: &Journal, rec: &Records, json: &str) {
     let n = rec.steps.len();
@@ -451,6 +478,7 @@ fn table(s: &mut String, r: &FailureReport, journal: &Journal, rec: &Records, js
          | force at the last system | {} | |\n\
          | wall time | {} s ({} h): the sum of {} own times{} | |\n\
          | solve time per system | median {} s, quartiles {} s and {} s; {} s in all | |\n\
+         | time per system, split (medians) | {} | |\n\
          | iterations per system | {} in all (0 for an exact solve) | |\n\
          | peak memory | {} MiB (the largest of the pieces') | |\n",
         grouped(PAPER_SYSTEMS as u64),
@@ -478,6 +506,7 @@ fn table(s: &mut String, r: &FailureReport, journal: &Journal, rec: &Records, js
         secs(q[0], 4),
         secs(q[2], 4),
         secs(times.iter().sum(), 1),
+        split(&rec.steps),
         rec.steps.iter().map(|st| st.iterations).sum::<f64>(),
         secs(journal.peak_mib(), 0),
     );
@@ -703,13 +732,13 @@ mod tests {
 
     #[test]
     fn records_that_are_not_result_steps_output_are_an_error() {
-        let good =
-            "meta\tstatus\tfailed: x\nstep\t0\t1.5\t0.25\t0\t0.01\t1\nbroken\t3\t2.5\t0.75\n";
+        let good = "meta\tstatus\tfailed: x\nstep\t0\t1.5\t0.25\t0\t0.01\t1\t0.0\t0.002\t0.02\nbroken\t3\t2.5\t0.75\n";
         let r = Records::parse(good).unwrap();
         assert_eq!(r.meta("status"), "failed: x");
         assert_eq!(r.steps[0].force, 1.5);
+        assert_eq!(r.steps[0].criterion_time, 0.002);
         assert_eq!(r.broken, vec![(2.5, 0.75)]);
-        let bad = Records::parse("step\t0\tforce?\t0.25\t0\t0.01\t1\n").unwrap_err();
+        let bad = Records::parse("step\t0\tforce?\t0.25\t0\t0.01\t1\t0\t0\t0\n").unwrap_err();
         assert!(
             bad.contains("line 1") && bad.contains("not a number"),
             "{bad}"

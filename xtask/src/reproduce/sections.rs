@@ -822,7 +822,8 @@ pub(super) fn cracks(runs: &[CrackRun], plots: Vec<Option<Result<String, String>
     s.push_str(
         "Each problem run until the specimen fails (or the step limit in the command), \
          with the cheapest exact solver; the picture is the final state drawn by \
-         `crack plot` (3D: an x–z side view of the broken facets).\n\n",
+         `crack plot` (3D: an isometric view of the broken facets, coloured by the step at \
+         which they broke).\n\n",
     );
     s.push_str(
         "| problem | solver | systems | broken bonds | wall (s) | status | command |\n|---|---|---|---|---|---|---|\n",

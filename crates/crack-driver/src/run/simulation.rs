@@ -352,19 +352,25 @@ impl<'a> Simulation<'a> {
             .progress
             .then(|| progress_bar(self.config.loading.max_steps, self.steps));
         while self.steps < self.config.loading.max_steps {
+            let start = Instant::now();
             let info = self.solve_system()?;
             let u_full = self.problem.full_displacement(&self.u, 1.0);
             let unit_force = self.problem.reaction(&u_full, &self.state.intact);
+            let t = Instant::now();
             let events = match self.config.loading.algorithm {
                 Algorithm::ElasticPrediction => self.elastic_prediction(&u_full),
                 Algorithm::Monotonic => self.monotonic(&u_full),
+            };
+            let timing = StepTiming {
+                start,
+                criterion_s: t.elapsed().as_secs_f64(),
             };
             let Some(events) = events else {
                 self.status = RunStatus::NoBreakableBond;
                 break;
             };
             let fragments = self.state.fragments.len();
-            let failure = self.record(events, &u_full, unit_force, &info)?;
+            let failure = self.record(events, &u_full, unit_force, &info, timing)?;
             self.steps += 1;
             if failure.is_none() && self.state.fragments.len() > fragments {
                 rebuild_preconditioner(&mut self.solver, &self.state, self.steps - 1)?;
@@ -466,11 +472,13 @@ impl<'a> Simulation<'a> {
         u_full: &[f64],
         unit_force: f64,
         info: &SolveInfo,
+        timing: StepTiming,
     ) -> Result<Option<RunStatus>, DriverError> {
         for (n, (load_factor, broken)) in events.into_iter().enumerate() {
             let force = load_factor * unit_force;
             self.peak_force = self.peak_force.max(force);
-            let record = StepRecord {
+            let first = n == 0;
+            let mut record = StepRecord {
                 broken_bond: broken.first().map_or(u32::MAX, |&b| b as u32),
                 load_factor,
                 force,
@@ -483,6 +491,9 @@ impl<'a> Simulation<'a> {
                 },
                 rel_residual: info.rel_residual,
                 n_broken: broken.len() as u32,
+                update_time: if first { info.update_s } else { 0.0 },
+                criterion_time: if first { timing.criterion_s } else { 0.0 },
+                step_time: 0.0,
             };
             self.last_u_full = u_full.iter().map(|x| x * load_factor).collect();
             let mut failure = None;
@@ -491,6 +502,9 @@ impl<'a> Simulation<'a> {
                     failure = Some(status);
                     break;
                 }
+            }
+            if first {
+                record.step_time = timing.start.elapsed().as_secs_f64();
             }
             self.records += 1;
             self.last_force = force;
@@ -682,4 +696,11 @@ pub(super) fn run(config: &RunConfig, options: &RunOptions) -> Result<RunSummary
     simulation.replay()?;
     simulation.load()?;
     simulation.finish()
+}
+
+/// When a step's solve started and how long its criterion took (see [`StepRecord`]).
+#[derive(Debug, Clone, Copy)]
+struct StepTiming {
+    start: Instant,
+    criterion_s: f64,
 }
