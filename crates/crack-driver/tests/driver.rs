@@ -728,3 +728,47 @@ fn step_times_split_the_step() {
         }
     }
 }
+
+/// PB's boundary conditions on an 8³ lattice, to failure: `direct-update` (nested
+/// dissection, whose top separators are cut into several panels at this size) breaks the
+/// same bonds in the same order as `direct` (a fresh factorisation per system) with forces
+/// within 1e-9 relative, and gives bitwise the same results on one and two threads.
+#[test]
+fn direct_update_follows_direct_to_failure_in_3d() {
+    let mut config = RunConfig::builtin("pb").unwrap();
+    config.scale_cells(&[8, 8, 8]).unwrap();
+    config.loading.max_steps = 100_000;
+    let reference = tmp("pb8-direct.h5");
+    let summary = run_with(&config, "direct", &reference);
+    assert!(summary.failed, "{summary:?}");
+    let (_, _, ref_steps, _) = read_results(&reference).unwrap();
+    assert!(ref_steps.len() > 50, "{}", ref_steps.len());
+    let mut runs = Vec::new();
+    for threads in [1, 2] {
+        let out = tmp(&format!("pb8-direct-update-{threads}.h5"));
+        let mut options = RunOptions::new("direct-update".parse().unwrap(), out.clone());
+        options.ordering = FillOrdering::NestedDissection;
+        options.threads = threads;
+        let summary = run(&config, &options).unwrap();
+        assert!(summary.max_rel_residual <= 1e-10, "{summary:?}");
+        let (_, _, steps, fin) = read_results(&out).unwrap();
+        assert_eq!(bonds(&steps), bonds(&ref_steps), "{threads} threads");
+        for (i, (s, r)) in steps.iter().zip(&ref_steps).enumerate() {
+            let rel = (s.force - r.force).abs() / r.force.abs().max(f64::MIN_POSITIVE);
+            assert!(rel <= 1e-9, "{threads} threads, system {i}: force off by {rel:e}");
+        }
+        runs.push((steps, fin));
+    }
+    let ((s1, f1), (s2, f2)) = (&runs[0], &runs[1]);
+    for (a, b) in s1.iter().zip(s2) {
+        assert_eq!(a.force.to_bits(), b.force.to_bits());
+        assert_eq!(a.load_factor.to_bits(), b.load_factor.to_bits());
+        assert_eq!(a.rel_residual.to_bits(), b.rel_residual.to_bits());
+    }
+    assert!(
+        f1.displacement
+            .iter()
+            .zip(&f2.displacement)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    );
+}
