@@ -255,6 +255,31 @@ impl std::fmt::Debug for UpdatableCholesky {
     }
 }
 
+/// Makes faer's matrix products reserve their packing workspace (two buffers the size of
+/// the last-level cache per thread, on first use) on this thread and every thread of
+/// `pool` now. That allocation aborts the process when it fails, so it is made before the
+/// factor's: a limit that then leaves too little room fails on the factor's own
+/// allocation, which is an error ([`UpdownError::OutOfMemory`]).
+fn reserve_dense_workspace(pool: Option<&rayon::ThreadPool>) {
+    let product = || {
+        let a = Mat::<f64>::from_fn(64, 64, |i, j| (i + j) as f64);
+        let mut c = Mat::<f64>::zeros(64, 64);
+        faer::linalg::matmul::matmul(
+            c.as_mut(),
+            faer::Accum::Replace,
+            a.as_ref(),
+            a.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        std::hint::black_box(c);
+    };
+    product();
+    if let Some(pool) = pool {
+        pool.broadcast(|_| product());
+    }
+}
+
 /// `len` zeros, or [`UpdownError::OutOfMemory`] naming `what` instead of aborting the
 /// process when the allocation fails.
 fn zeroed(len: usize, what: &'static str) -> Result<Vec<f64>, UpdownError> {
@@ -364,6 +389,7 @@ impl UpdatableCholesky {
                     .map_err(faer_err)?,
             ),
         };
+        reserve_dense_workspace(pool.as_ref());
         let mut this = Self {
             n: k.nrows,
             params,

@@ -755,7 +755,10 @@ fn direct_update_follows_direct_to_failure_in_3d() {
         assert_eq!(bonds(&steps), bonds(&ref_steps), "{threads} threads");
         for (i, (s, r)) in steps.iter().zip(&ref_steps).enumerate() {
             let rel = (s.force - r.force).abs() / r.force.abs().max(f64::MIN_POSITIVE);
-            assert!(rel <= 1e-9, "{threads} threads, system {i}: force off by {rel:e}");
+            assert!(
+                rel <= 1e-9,
+                "{threads} threads, system {i}: force off by {rel:e}"
+            );
         }
         runs.push((steps, fin));
     }

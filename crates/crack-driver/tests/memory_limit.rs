@@ -2,10 +2,20 @@
 //! naming the bytes needed and the alternatives, not with an allocator abort.
 //!
 //! The limit is an address-space limit (`prlimit --as`, util-linux), as a cluster's job
-//! scheduler sets one: 600 MB lets a 20³ lattice of the PB kind be built (mesh, matrix,
-//! symbolic analysis) but not hold its 0.4 GB Cholesky factor.
+//! scheduler sets one. faer's dense kernels reserve twice the last-level cache of address
+//! space per thread on first use (960 MiB here); the limits are set from that.
 
 use std::process::Command;
+
+/// The dense kernels' workspace on this machine (twice the last-level cache).
+fn dense_kernel_workspace() -> u64 {
+    let l3 = std::fs::read_to_string("/sys/devices/system/cpu/cpu0/cache/index3/size")
+        .unwrap_or_default();
+    krylov_recycle::auto::dense_kernel_workspace(&krylov_recycle::auto::MemorySources {
+        l3_cache: Some(l3),
+        ..Default::default()
+    })
+}
 
 #[test]
 fn a_factor_over_the_address_space_limit_is_a_clear_error() {
@@ -15,8 +25,10 @@ fn a_factor_over_the_address_space_limit_is_a_clear_error() {
     let dir = std::env::temp_dir().join(format!("crack-memory-limit-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out_file = dir.join("pb20.h5");
+    // Room for the mesh, matrix and analysis (≈ 0.25 GB of address space) and for the
+    // dense kernels' workspace, reserved before the factor, but not for the factor.
     let out = Command::new("prlimit")
-        .arg("--as=600000000")
+        .arg(format!("--as={}", 500_000_000 + dense_kernel_workspace()))
         .arg(env!("CARGO_BIN_EXE_crack"))
         .args(["run", "--problem", "pb", "--cells", "20,20,20"])
         .args(["--solver", "direct-update", "--max-steps", "2", "--quiet"])
@@ -37,6 +49,42 @@ fn a_factor_over_the_address_space_limit_is_a_clear_error() {
         "--solver srks-adaptive",
         "--cells",
     ] {
+        assert!(
+            stderr.contains(needle),
+            "`{needle}` missing from:\n{stderr}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Under an address-space limit that leaves less room than faer's dense kernels reserve
+/// on their first use (twice the last-level cache per thread), `auto` picks a Krylov
+/// solver and the first solve refuses to start with an error naming the limit, instead of
+/// the allocator aborting the process in the middle of a matrix product.
+#[test]
+fn too_little_address_space_for_the_dense_kernels_is_a_clear_error() {
+    let workspace = dense_kernel_workspace();
+    let dir = std::env::temp_dir().join(format!("crack-address-space-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_file = dir.join("pb20.h5");
+    // Room for the mesh and matrix of a 20³ lattice (≈ 0.3 GB), not for one workspace more.
+    let limit = 300_000_000 + workspace / 2;
+    let out = Command::new("prlimit")
+        .arg(format!("--as={limit}"))
+        .arg(env!("CARGO_BIN_EXE_crack"))
+        .args(["run", "--problem", "pb", "--cells", "20,20,20"])
+        .args(["--solver", "auto", "--max-steps", "2", "--quiet"])
+        .arg("--out")
+        .arg(&out_file)
+        .output()
+        .expect("run crack under prlimit");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "exit status; stderr:\n{stderr}");
+    assert!(
+        !stderr.contains("memory allocation of") && !stderr.contains("stack backtrace"),
+        "an allocator abort instead of an error:\n{stderr}"
+    );
+    for needle in ["address-space limit", "RLIMIT_AS", "fewer threads"] {
         assert!(
             stderr.contains(needle),
             "`{needle}` missing from:\n{stderr}"

@@ -49,6 +49,7 @@
 
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 
+use crate::error::SolveError;
 #[cfg(doc)]
 use crate::params::AutoParams;
 use crate::params::{Params, Strategy};
@@ -109,10 +110,78 @@ fn estimate_with_analysis(
     Ok((estimate, a))
 }
 
-/// Address space kept out of the factor's budget under `RLIMIT_AS`: faer's dense kernels
-/// reserve a workspace of up to 1 GiB per thread on first use, which counts against an
-/// address-space limit although most of it is never touched.
+/// The dense kernels' workspace per thread when the last-level cache's size cannot be
+/// read (see [`dense_kernel_workspace`]).
 pub const DENSE_KERNEL_RESERVE: u64 = 1 << 30;
+
+/// Address space faer's dense kernels (its `private-gemm` matrix products) reserve per
+/// thread on their first use: two packing buffers the size of the last-level cache
+/// (`MemorySources::l3_cache`; 2 × 480 MiB on a machine with a 480 MiB L3), which count
+/// against an address-space limit although most of it is never touched.
+/// [`DENSE_KERNEL_RESERVE`] when the size is unknown.
+pub fn dense_kernel_workspace(src: &MemorySources) -> u64 {
+    let size = src.l3_cache.as_deref().and_then(|t| {
+        let t = t.trim();
+        let (num, unit) = t.split_at(t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len()));
+        let scale = match unit.trim() {
+            "" => 1,
+            "K" => 1 << 10,
+            "M" => 1 << 20,
+            "G" => 1 << 30,
+            _ => return None,
+        };
+        num.parse::<u64>().ok().map(|v| v * scale)
+    });
+    size.map_or(DENSE_KERNEL_RESERVE, |b| 2 * b)
+}
+
+/// Room left under the address-space limit (`RLIMIT_AS` less `VmSize`), `None` without a
+/// limit.
+pub fn address_space_room(src: &MemorySources) -> Option<u64> {
+    let limit = src.limits.as_deref().and_then(|t| {
+        let row = t
+            .lines()
+            .find_map(|l| l.strip_prefix("Max address space"))?;
+        row.split_whitespace().next()?.parse::<u64>().ok()
+    })?;
+    let used = kb_field(&src.status, "VmSize:").unwrap_or(0);
+    Some(limit.saturating_sub(used))
+}
+
+/// `Err` when the address-space limit leaves less room than `threads` threads of dense
+/// kernels reserve ([`dense_kernel_workspace`]), so that a solve ends with
+/// [`SolveError::AddressSpace`] instead of an allocator abort.
+pub fn check_address_space(src: &MemorySources, threads: usize) -> Result<(), SolveError> {
+    let Some(room) = address_space_room(src) else {
+        return Ok(());
+    };
+    let needed = dense_kernel_workspace(src).saturating_mul(threads as u64);
+    if room < needed {
+        return Err(SolveError::AddressSpace {
+            room,
+            needed,
+            threads,
+        });
+    }
+    Ok(())
+}
+
+/// Threads that run dense kernels in a solve with `threads` worker threads: the workers
+/// and the calling thread (one without workers).
+pub fn dense_threads(threads: usize) -> usize {
+    match threads {
+        0 | 1 => 1,
+        t => t + 1,
+    }
+}
+
+/// A `kB` field of a `/proc` text (`MemTotal:`, `VmSize:`), in bytes.
+fn kb_field(text: &Option<String>, key: &str) -> Option<u64> {
+    text.as_deref()?.lines().find_map(|l| {
+        let v = l.strip_prefix(key)?.trim().trim_end_matches("kB").trim();
+        v.parse::<u64>().ok().map(|kb| kb.saturating_mul(1024))
+    })
+}
 
 /// The texts [`memory_budget`] reads: each `None` when the file does not exist.
 #[derive(Debug, Clone, Default)]
@@ -128,6 +197,12 @@ pub struct MemorySources {
     pub limits: Option<String>,
     /// `/proc/self/status` (`VmSize`: the address space already in use).
     pub status: Option<String>,
+    /// Size of the last-level cache (`/sys/devices/system/cpu/cpu0/cache/index3/size`,
+    /// e.g. `491520K`).
+    pub l3_cache: Option<String>,
+    /// Threads that may run dense kernels at once: the machine's CPUs and the calling
+    /// thread.
+    pub dense_threads: usize,
 }
 
 impl MemorySources {
@@ -142,6 +217,8 @@ impl MemorySources {
                 .or_else(|| read("/sys/fs/cgroup/memory/memory.usage_in_bytes")),
             limits: read("/proc/self/limits"),
             status: read("/proc/self/status"),
+            l3_cache: read("/sys/devices/system/cpu/cpu0/cache/index3/size"),
+            dense_threads: std::thread::available_parallelism().map_or(1, |p| p.get()) + 1,
         }
     }
 }
@@ -154,8 +231,9 @@ pub fn default_memory_budget() -> u64 {
 
 /// The smallest of: half of `MemTotal`; `MemAvailable`; the cgroup's `memory.max` less
 /// its current use; and, under an address-space limit (`RLIMIT_AS`, as `prlimit --as`
-/// or `ulimit -v` set), the limit less the address space in use (`VmSize`) and
-/// [`DENSE_KERNEL_RESERVE`]. 8 GiB when none of them can be read.
+/// or `ulimit -v` set), the limit less the address space in use (`VmSize`) and the dense
+/// kernels' workspace of `dense_threads` threads ([`dense_kernel_workspace`]). 8 GiB when
+/// none of them can be read.
 ///
 /// ```
 /// use krylov_recycle::auto::{memory_budget, MemorySources, DENSE_KERNEL_RESERVE};
@@ -165,16 +243,12 @@ pub fn default_memory_budget() -> u64 {
 ///     status: Some("VmSize:  1048576 kB\n".into()),
 ///     ..MemorySources::default()
 /// };
-/// // 5 GiB of address space, 1 GiB already in use, 1 GiB kept for dense kernels.
+/// // 5 GiB of address space, 1 GiB already in use, 1 GiB kept for dense kernels (the
+/// // cache size is unknown, one thread).
+/// let src = MemorySources { dense_threads: 1, ..src };
 /// assert_eq!(memory_budget(&src), (5u64 << 30) - (1 << 30) - DENSE_KERNEL_RESERVE);
 /// ```
 pub fn memory_budget(src: &MemorySources) -> u64 {
-    let kb_field = |text: &Option<String>, key: &str| {
-        text.as_deref()?.lines().find_map(|l| {
-            let v = l.strip_prefix(key)?.trim().trim_end_matches("kB").trim();
-            v.parse::<u64>().ok().map(|kb| kb.saturating_mul(1024))
-        })
-    };
     let bytes = |text: &Option<String>| text.as_deref()?.trim().parse::<u64>().ok();
     let mut limits = Vec::new();
     if let Some(total) = kb_field(&src.meminfo, "MemTotal:") {
@@ -184,19 +258,9 @@ pub fn memory_budget(src: &MemorySources) -> u64 {
     if let Some(max) = bytes(&src.cgroup_max) {
         limits.push(max.saturating_sub(bytes(&src.cgroup_current).unwrap_or(0)));
     }
-    let address_space = src.limits.as_deref().and_then(|t| {
-        let row = t
-            .lines()
-            .find_map(|l| l.strip_prefix("Max address space"))?;
-        row.split_whitespace().next()?.parse::<u64>().ok()
-    });
-    if let Some(limit) = address_space {
-        let used = kb_field(&src.status, "VmSize:").unwrap_or(0);
-        limits.push(
-            limit
-                .saturating_sub(used)
-                .saturating_sub(DENSE_KERNEL_RESERVE),
-        );
+    if let Some(room) = address_space_room(src) {
+        let dense = dense_kernel_workspace(src).saturating_mul(src.dense_threads.max(1) as u64);
+        limits.push(room.saturating_sub(dense));
     }
     limits.into_iter().min().unwrap_or(8 << 30)
 }
@@ -231,7 +295,12 @@ pub fn decide(k: &CsrMatrix, params: &Params) -> Decision {
         Strategy::Auto => Strategy::SrksAdaptive,
         s => s,
     };
-    let budget = ap.memory_budget.unwrap_or_else(default_memory_budget);
+    let budget = ap.memory_budget.unwrap_or_else(|| {
+        memory_budget(&MemorySources {
+            dense_threads: dense_threads(params.threads),
+            ..MemorySources::read()
+        })
+    });
     let (est, analysis) = match estimate_with_analysis(k, params.ordering) {
         Ok(e) => e,
         Err(e) => {
@@ -348,6 +417,8 @@ mod tests {
                     .into(),
             ),
             status: Some("VmSize:\t  4000 kB\n".into()),
+            l3_cache: None,
+            dense_threads: 1,
         };
         assert_eq!(memory_budget(&free), 12 * GIB, "half of MemTotal");
         let busy = MemorySources {
@@ -381,5 +452,63 @@ mod tests {
         };
         assert_eq!(memory_budget(&tight), 0, "no room left is a zero budget");
         assert_eq!(memory_budget(&MemorySources::default()), 8 * GIB);
+        let threads = MemorySources {
+            l3_cache: Some("491520K\n".into()),
+            dense_threads: 3,
+            ..rlimit.clone()
+        };
+        assert_eq!(
+            memory_budget(&threads),
+            (2 * GIB).saturating_sub(3 * 2 * (491520 << 10)),
+            "three threads' workspaces of twice the L3 do not fit in 2 GiB"
+        );
+    }
+
+    /// The dense kernels' workspace is twice the last-level cache, in any unit sysfs uses,
+    /// and a limit with less room than the threads' workspaces is refused, naming both.
+    #[test]
+    fn the_dense_kernels_workspace_must_fit_under_the_address_space_limit() {
+        let with = |l3: &str| MemorySources {
+            l3_cache: Some(l3.into()),
+            ..MemorySources::default()
+        };
+        assert_eq!(
+            dense_kernel_workspace(&with("491520K\n")),
+            2 * 491520 * 1024
+        );
+        assert_eq!(dense_kernel_workspace(&with("32M")), 64 << 20);
+        assert_eq!(dense_kernel_workspace(&with("1G")), 2 * GIB);
+        assert_eq!(dense_kernel_workspace(&with("12345")), 2 * 12345);
+        assert_eq!(dense_kernel_workspace(&with("a lot")), DENSE_KERNEL_RESERVE);
+        assert_eq!(
+            dense_kernel_workspace(&MemorySources::default()),
+            DENSE_KERNEL_RESERVE
+        );
+        let limited = MemorySources {
+            l3_cache: Some("491520K".into()),
+            limits: Some(format!("Max address space  {0}  {0}  bytes\n", 3 * GIB)),
+            status: Some(format!("VmSize:  {} kB\n", GIB >> 10)),
+            ..MemorySources::default()
+        };
+        assert_eq!(address_space_room(&limited), Some(2 * GIB));
+        assert!(
+            check_address_space(&limited, 2).is_ok(),
+            "2 × 960 MiB fit in 2 GiB"
+        );
+        let err = check_address_space(&limited, 3).unwrap_err();
+        assert!(
+            matches!(err, SolveError::AddressSpace { room, needed, threads: 3 }
+                if room == 2 * GIB && needed == 3 * 2 * (491520 << 10)),
+            "{err:?}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("RLIMIT_AS") && text.contains("fewer threads"),
+            "{text}"
+        );
+        assert!(
+            check_address_space(&MemorySources::default(), 64).is_ok(),
+            "no limit"
+        );
     }
 }

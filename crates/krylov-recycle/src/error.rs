@@ -38,6 +38,21 @@ pub enum SolveError {
     /// Memory for a factor could not be allocated: `bytes` were asked for `what`.
     #[error("cannot allocate {bytes} bytes ({:.2} GiB) for {what}", *bytes as f64 / (1u64 << 30) as f64)]
     OutOfMemory { bytes: u64, what: &'static str },
+    /// The address-space limit (`RLIMIT_AS`) leaves less room than the dense kernels
+    /// reserve on their first use (a workspace per thread, [`crate::auto::dense_kernel_workspace`]);
+    /// the process would abort in the allocator instead.
+    #[error(
+        "the address-space limit (RLIMIT_AS) leaves {room} bytes ({:.2} GiB), and the dense \
+         kernels reserve {needed} bytes ({:.2} GiB) for {threads} thread(s): raise the limit \
+         (`prlimit --as`, `ulimit -v`) or use fewer threads",
+        *room as f64 / (1u64 << 30) as f64,
+        *needed as f64 / (1u64 << 30) as f64
+    )]
+    AddressSpace {
+        room: u64,
+        needed: u64,
+        threads: usize,
+    },
     /// A parameter of the solve is out of range (see [`ParamError`]).
     #[error("invalid parameter: {0}")]
     InvalidParameter(#[from] ParamError),

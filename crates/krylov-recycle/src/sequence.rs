@@ -340,6 +340,12 @@ impl SequenceSolver {
             }
             return Err(e);
         }
+        if self.state.is_none() {
+            // The dense kernels' workspace is reserved on first use and its allocation
+            // aborts the process when it fails: refuse here instead.
+            let threads = crate::auto::dense_threads(self.params.threads);
+            crate::auto::check_address_space(&crate::auto::MemorySources::read(), threads)?;
+        }
         let n = k.nrows;
         if n != self.n {
             self.reset();
