@@ -19,7 +19,7 @@
 //! stays closed along it (what the up/downdate needs, checked by `sweep::Layout::new`).
 //!
 //! faer's numeric factorisation only runs on faer's own (unsplit) structure, so the factor
-//! is computed by [`crate::numeric`] on this one.
+//! is computed on this one by the crate's own left-looking supernodal factorisation.
 
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
