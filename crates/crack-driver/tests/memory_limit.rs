@@ -17,31 +17,40 @@ fn dense_kernel_workspace() -> u64 {
     })
 }
 
-#[test]
-fn a_factor_over_the_address_space_limit_is_a_clear_error() {
-    if Command::new("prlimit").arg("--version").output().is_err() {
-        panic!("prlimit (util-linux) is needed by this test");
-    }
-    let dir = std::env::temp_dir().join(format!("crack-memory-limit-{}", std::process::id()));
+/// Runs 2 systems of a 20³ PB lattice with `solver` under `prlimit --as=limit` in a
+/// fresh directory named `tag`, and returns its stderr after checking that it ended with
+/// exit status 1 and no allocator abort.
+fn failed_run_under_limit(tag: &str, limit: u64, solver: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("crack-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let out_file = dir.join("pb20.h5");
-    // Room for the mesh, matrix and analysis (≈ 0.25 GB of address space) and for the
-    // dense kernels' workspace, reserved before the factor, but not for the factor.
     let out = Command::new("prlimit")
-        .arg(format!("--as={}", 500_000_000 + dense_kernel_workspace()))
+        .arg(format!("--as={limit}"))
         .arg(env!("CARGO_BIN_EXE_crack"))
         .args(["run", "--problem", "pb", "--cells", "20,20,20"])
-        .args(["--solver", "direct-update", "--max-steps", "2", "--quiet"])
+        .args(["--solver", solver, "--max-steps", "2", "--quiet"])
         .arg("--out")
-        .arg(&out_file)
+        .arg(dir.join("pb20.h5"))
         .output()
         .expect("run crack under prlimit");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    std::fs::remove_dir_all(&dir).ok();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(1), "exit status; stderr:\n{stderr}");
     assert!(
         !stderr.contains("memory allocation of") && !stderr.contains("stack backtrace"),
         "an allocator abort instead of an error:\n{stderr}"
     );
+    stderr
+}
+
+#[test]
+fn a_factor_over_the_address_space_limit_is_a_clear_error() {
+    if Command::new("prlimit").arg("--version").output().is_err() {
+        panic!("prlimit (util-linux) is needed by this test");
+    }
+    // Room for the mesh, matrix and analysis (≈ 0.25 GB of address space) and for the
+    // dense kernels' workspace, reserved before the factor, but not for the factor.
+    let limit = 500_000_000 + dense_kernel_workspace();
+    let stderr = failed_run_under_limit("memory-limit", limit, "direct-update");
     for needle in [
         "cannot allocate",
         "bytes",
@@ -54,7 +63,6 @@ fn a_factor_over_the_address_space_limit_is_a_clear_error() {
             "`{needle}` missing from:\n{stderr}"
         );
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// Under an address-space limit that leaves less room than faer's dense kernels reserve
@@ -64,31 +72,13 @@ fn a_factor_over_the_address_space_limit_is_a_clear_error() {
 #[test]
 fn too_little_address_space_for_the_dense_kernels_is_a_clear_error() {
     let workspace = dense_kernel_workspace();
-    let dir = std::env::temp_dir().join(format!("crack-address-space-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let out_file = dir.join("pb20.h5");
     // Room for the mesh and matrix of a 20³ lattice (≈ 0.3 GB), not for one workspace more.
     let limit = 300_000_000 + workspace / 2;
-    let out = Command::new("prlimit")
-        .arg(format!("--as={limit}"))
-        .arg(env!("CARGO_BIN_EXE_crack"))
-        .args(["run", "--problem", "pb", "--cells", "20,20,20"])
-        .args(["--solver", "auto", "--max-steps", "2", "--quiet"])
-        .arg("--out")
-        .arg(&out_file)
-        .output()
-        .expect("run crack under prlimit");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "exit status; stderr:\n{stderr}");
-    assert!(
-        !stderr.contains("memory allocation of") && !stderr.contains("stack backtrace"),
-        "an allocator abort instead of an error:\n{stderr}"
-    );
+    let stderr = failed_run_under_limit("address-space", limit, "auto");
     for needle in ["address-space limit", "RLIMIT_AS", "fewer threads"] {
         assert!(
             stderr.contains(needle),
             "`{needle}` missing from:\n{stderr}"
         );
     }
-    std::fs::remove_dir_all(&dir).ok();
 }

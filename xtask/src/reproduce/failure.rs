@@ -424,7 +424,7 @@ fn intro(s: &mut String, paper: &Paper, r: &FailureReport) {
         "To make it: `cargo xtask reproduce --full {STEP}` (the paper's size: hours, and \
          several GiB for the factor; the table gives what this run took); \
          `cargo xtask reproduce --quick --only {STEP}` makes it at the quick size in seconds. \
-         A stopped reproduction (Ctrl-C, a closed session, a killed process) loses at most \
+         A stopped reproduction (Ctrl-C, a closed terminal, a killed process) loses at most \
          the systems since the result file's last checkpoint (every {} systems): issuing \
          the same command again continues the run from there with `crack run --resume {}`, \
          as often as it takes, and `{}.pieces` beside it lists the pieces. `--fresh` \
