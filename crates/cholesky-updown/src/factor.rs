@@ -991,6 +991,18 @@ impl UpdatableCholesky {
         &self.perm_fwd
     }
 
+    /// `(columns, pattern rows below them)` of every supernode (panel) of the factor, in
+    /// elimination order. For inspection; allocates.
+    pub fn supernode_shapes(&self) -> Vec<(usize, usize)> {
+        let sym = self.supernodal();
+        (0..sym.n_supernodes())
+            .map(|s| {
+                let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
+                (w, sym.pattern(s).len())
+            })
+            .collect()
+    }
+
     /// The factor L of `P K Pᵀ` in compressed sparse column form: `(col_ptr, row_idx,
     /// values)` with the diagonal first in each column and sorted rows. Explicit zeros of
     /// relaxed supernodes are included. For tests and inspection; allocates.

@@ -86,4 +86,4 @@ pub mod synthetic;
 
 pub use factor::{UpdatableCholesky, UpdownError, UpdownParams, UpdownStats};
 pub use ordering::{AnalysisError, FillOrdering};
-pub use sparse::{CsrMatrix, MatrixError, SymBlock};
+pub use sparse::{CsrMatrix, MatrixError, RowFaults, SymBlock};

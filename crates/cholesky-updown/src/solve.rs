@@ -290,13 +290,30 @@ fn backward_supernode(
         *gi = above(i);
     }
     if w < DENSE_COLS {
-        for (k, col) in blk.chunks_exact(ld).enumerate().rev() {
-            g[k] = (g[k] - dot(&col[k + 1..], &g[k + 1..])) / col[k];
-        }
+        backward_narrow(blk, ld, w, g);
     } else {
         backward_wide(blk, ld, w, g, threads);
     }
     own.copy_from_slice(&g[..w]);
+}
+
+crate::simd::multiversion!(fn backward_narrow[](blk: &[f64], ld: usize, w: usize, g: &mut [f64]) = backward_narrow_body[]);
+
+/// `g[..w] ← L_top⁻ᵀ (g[..w] − L_botᵀ g[w..])` for a supernode of `w < DENSE_COLS`
+/// columns (through `backward_narrow`, compiled for the CPU's vector width): first every
+/// column's dot product with the pattern rows (independent of each other, so they
+/// overlap in the pipeline), then the back substitution in the small triangle.
+#[inline(always)]
+fn backward_narrow_body(blk: &[f64], ld: usize, w: usize, g: &mut [f64]) {
+    let (top, below) = g[..ld].split_at_mut(w);
+    let mut part = [0.0; DENSE_COLS];
+    for (k, p) in part[..w].iter_mut().enumerate() {
+        *p = dot(&blk[k * ld + w..(k + 1) * ld], below);
+    }
+    for k in (0..w).rev() {
+        let col = &blk[k * ld..k * ld + w];
+        top[k] = (top[k] - part[k] - dot(&col[k + 1..], &top[k + 1..])) / col[k];
+    }
 }
 
 /// Columns of a wide supernode whose dot products with the rows below them are formed
@@ -376,6 +393,20 @@ fn dot_long_body(a: &[f64], b: &[f64]) -> f64 {
     acc[0] + tail
 }
 
+/// Asks for supernode `s`'s values and pattern one step ahead of its backward step: the
+/// blocks of a 2D factor are short (most under 1 KB) and visited in decreasing address
+/// order, so the hardware prefetcher alone meets each one too late. (On the PA factor
+/// the backward solve took 0.85 of its time with this hint for the next supernode; the
+/// first 2 KB of the third next, or only the first 16 KB of the next, gained less.)
+#[inline(always)]
+fn prefetch_supernode(sym: &Supernodes, values: &[f64], s: usize) {
+    let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
+    let pattern = sym.pattern(s);
+    let base = sym.col_ptr_for_val()[s];
+    crate::simd::prefetch(values, base, base + (w + pattern.len()) * w);
+    crate::simd::prefetch(pattern, 0, pattern.len());
+}
+
 /// [`backward_supernode`] on the whole of `y`.
 #[inline(always)]
 fn backward_in(
@@ -438,6 +469,9 @@ pub(super) fn backward(
 ) {
     let Some(pool) = pool else {
         for s in (0..sym.n_supernodes()).rev() {
+            if s > 0 {
+                prefetch_supernode(sym, values, s - 1);
+            }
             backward_in(sym, values, s, &mut work.y, &mut work.g, 1);
         }
         return;
@@ -454,6 +488,9 @@ pub(super) fn backward(
     pool.install(|| {
         let Some(schedule) = schedule else {
             for s in (0..sym.n_supernodes()).rev() {
+                if s > 0 {
+                    prefetch_supernode(sym, values, s - 1);
+                }
                 backward_in(sym, values, s, y, g, threads);
             }
             return;
@@ -466,7 +503,10 @@ pub(super) fn backward(
             for (bin, g) in schedule.bins.iter().zip(gs.iter_mut()) {
                 sc.spawn(move |_| {
                     let y = y;
-                    for &s in bin {
+                    for (q, &s) in bin.iter().enumerate() {
+                        if let Some(&next) = bin.get(q + 1) {
+                            prefetch_supernode(sym, values, next);
+                        }
                         let (begin, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
                         // SAFETY: rows begin..end belong to supernode s of this thread's
                         // subtree: no other thread reads or writes them while it runs

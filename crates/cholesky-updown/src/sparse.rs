@@ -37,6 +37,74 @@ pub enum MatrixError {
     InvalidBlock(String),
 }
 
+/// What [`CsrMatrix::scan_rows`] found in a range of rows: the first row breaking the
+/// row invariants and the index (into `values`) of the first non-finite value.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct RowFaults {
+    pub structure: Option<usize>,
+    pub non_finite: Option<usize>,
+}
+
+impl RowFaults {
+    /// The faults of two row ranges together: the first of each kind (`Option::min`
+    /// with `None` as absent), so the merge order does not change the result.
+    pub fn merge(self, other: Self) -> Self {
+        fn first(a: Option<usize>, b: Option<usize>) -> Option<usize> {
+            match (a, b) {
+                (Some(x), Some(y)) => Some(x.min(y)),
+                (x, y) => x.or(y),
+            }
+        }
+        Self {
+            structure: first(self.structure, other.structure),
+            non_finite: first(self.non_finite, other.non_finite),
+        }
+    }
+}
+
+crate::simd::multiversion!(fn rows_are_clean[](a: &CsrMatrix, rows: std::ops::Range<usize>) -> bool = rows_are_clean_body[]);
+
+/// True when rows `rows` of `a` (header valid) hold no fault of [`CsrMatrix::scan_rows`],
+/// in branch-free passes over whole arrays that the compiler vectorises: `row_ptr`
+/// non-decreasing and bounded, no descent `col[k] ≥ col[k+1]` inside a row (all descents
+/// of the range counted, minus those across a row end), every column `< ncols`, every
+/// value finite (an all-ones exponent is NaN or ±∞).
+#[inline(always)]
+fn rows_are_clean_body(a: &CsrMatrix, rows: std::ops::Range<usize>) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    let ptr = &a.row_ptr[rows.start..=rows.end];
+    let nnz = a.col_idx.len();
+    let decreasing = ptr[..ptr.len() - 1]
+        .iter()
+        .zip(&ptr[1..])
+        .fold(false, |bad, (x, y)| bad | (x > y));
+    if decreasing || ptr[ptr.len() - 1] > nnz {
+        return false;
+    }
+    let (lo, hi) = (ptr[0], ptr[ptr.len() - 1]);
+    let cols = &a.col_idx[lo..hi];
+    if cols.is_empty() {
+        return true;
+    }
+    let descents = cols[..cols.len() - 1]
+        .iter()
+        .zip(&cols[1..])
+        .fold(0usize, |d, (x, y)| d + usize::from(x >= y));
+    // A nonempty row ending at `e` inside the range puts the pair (e − 1, e) across rows.
+    let mut across = 0;
+    for w in ptr.windows(2) {
+        let (b, e) = (w[0], w[1]);
+        if b < e && e < hi {
+            across += usize::from(a.col_idx[e - 1] >= a.col_idx[e]);
+        }
+    }
+    let max = cols.iter().fold(0u32, |m, &c| m.max(c));
+    let bad_value = a.values[lo..hi]
+        .iter()
+        .fold(false, |bad, v| bad | (v.to_bits() & EXP == EXP));
+    descents == across && (max as usize) < a.ncols && !bad_value
+}
+
 /// Sparse matrix in compressed sparse row form with `u32` column indices; symmetric
 /// matrices store both triangles.
 ///
@@ -117,6 +185,21 @@ impl CsrMatrix {
     /// # Errors
     /// As [`CsrMatrix::try_new`].
     pub fn validate(&self) -> Result<(), MatrixError> {
+        self.validate_header()?;
+        match self.scan_rows(0..self.nrows).structure {
+            Some(row) => Err(self.row_fault(row)),
+            None => Ok(()),
+        }
+    }
+
+    /// The invariants that do not depend on the rows: the lengths of the three arrays,
+    /// `row_ptr[0] == 0`, its last entry, and the column count. With these,
+    /// [`CsrMatrix::scan_rows`] can check any range of rows on its own (a parallel
+    /// validation splits the rows between threads).
+    ///
+    /// # Errors
+    /// [`MatrixError::Structure`].
+    pub fn validate_header(&self) -> Result<(), MatrixError> {
         if self.row_ptr.len() != self.nrows + 1 {
             return Err(MatrixError::Structure(format!(
                 "row_ptr has {} entries, expected {}",
@@ -139,21 +222,66 @@ impl CsrMatrix {
         if self.ncols > u32::MAX as usize {
             return Err(MatrixError::Structure("more than u32::MAX columns".into()));
         }
-        for i in 0..self.nrows {
+        Ok(())
+    }
+
+    /// One pass over rows `rows` (of a matrix whose [header](CsrMatrix::validate_header)
+    /// is valid): the first row that breaks the row invariants (`row_ptr` decreasing,
+    /// columns not strictly increasing or out of range) and the index of the first
+    /// non-finite value. The values of a row after a structural fault are not searched.
+    ///
+    /// # Panics
+    /// If `rows` is not within `0..nrows`.
+    pub fn scan_rows(&self, rows: std::ops::Range<usize>) -> RowFaults {
+        if rows_are_clean(self, rows.clone()) {
+            RowFaults::default()
+        } else {
+            self.scan_rows_one_by_one(rows)
+        }
+    }
+
+    /// [`CsrMatrix::scan_rows`] row after row, stopping at the first structural fault.
+    fn scan_rows_one_by_one(&self, rows: std::ops::Range<usize>) -> RowFaults {
+        let mut faults = RowFaults::default();
+        for i in rows {
             let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
-            if a > b {
-                return Err(MatrixError::Structure(format!(
-                    "row_ptr decreases at row {i}"
-                )));
+            // The header bounds the last entry, so `b ≤ nnz` once `a ≤ b` holds for
+            // every row before it.
+            if a > b || b > self.col_idx.len() {
+                faults.structure = Some(i);
+                return faults;
             }
             let cols = &self.col_idx[a..b];
             if cols.windows(2).any(|w| w[0] >= w[1])
                 || cols.last().is_some_and(|&c| c as usize >= self.ncols)
             {
-                return Err(MatrixError::UnsortedRow { row: i });
+                faults.structure = Some(i);
+                return faults;
+            }
+            if faults.non_finite.is_none() {
+                faults.non_finite = self.values[a..b]
+                    .iter()
+                    .position(|v| !v.is_finite())
+                    .map(|k| a + k);
             }
         }
-        Ok(())
+        faults
+    }
+
+    /// The error for a row [`CsrMatrix::scan_rows`] reported as `structure`.
+    pub fn row_fault(&self, row: usize) -> MatrixError {
+        let (a, b) = (self.row_ptr[row], self.row_ptr[row + 1]);
+        if a > b {
+            MatrixError::Structure(format!("row_ptr decreases at row {row}"))
+        } else if b > self.col_idx.len() {
+            MatrixError::Structure(format!(
+                "row_ptr[{}] = {b} is past the {} entries",
+                row + 1,
+                self.col_idx.len()
+            ))
+        } else {
+            MatrixError::UnsortedRow { row }
+        }
     }
 
     /// Builds a matrix from `(row, col, value)` triplets, summing duplicates.
@@ -427,6 +555,97 @@ impl<I: sprs::SpIndex, Iptr: sprs::SpIndex> From<sprs::CsMatI<f64, I, Iptr>> for
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The vectorised check agrees with the row-by-row scan on random matrices with
+    /// empty rows and random faults (a swapped pair, a duplicated column, a column out of
+    /// range, a non-finite value, a decreasing `row_ptr`), over random row ranges.
+    #[test]
+    fn the_bulk_check_agrees_with_the_row_by_row_scan() {
+        let mut seed = 12345u64;
+        let mut next = |m: usize| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 33) as usize) % m.max(1)
+        };
+        for case in 0..400 {
+            let n = 1 + next(30);
+            let mut t = Vec::new();
+            for i in 0..n {
+                for j in 0..n {
+                    if next(3) == 0 {
+                        t.push((i, j, 1.0));
+                    }
+                }
+            }
+            let mut m = CsrMatrix::from_triplets(n, n, &t);
+            let nnz = m.values.len();
+            if nnz > 1 {
+                let k = next(nnz);
+                match next(6) {
+                    0 => m.col_idx.swap(k, (k + 1) % nnz),
+                    1 => m.col_idx[k] = m.col_idx[(k + 1) % nnz],
+                    2 => m.col_idx[k] = n as u32 + next(3) as u32,
+                    3 => m.values[k] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][next(3)],
+                    4 => {
+                        let i = 1 + next(n - 1).min(n - 2);
+                        m.row_ptr[i] = m.row_ptr[i + 1] + 1;
+                    }
+                    _ => {}
+                }
+            }
+            for _ in 0..5 {
+                let lo = next(n + 1);
+                let hi = lo + next(n + 1 - lo);
+                assert_eq!(
+                    m.scan_rows(lo..hi),
+                    m.scan_rows_one_by_one(lo..hi),
+                    "case {case}, rows {lo}..{hi}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn row_scans_of_any_split_merge_to_the_whole_scan() {
+        let n: usize = 40;
+        let mut t = Vec::new();
+        for i in 0..n {
+            for j in i.saturating_sub(2)..(i + 3).min(n) {
+                t.push((i, j, 1.0 + (i * n + j) as f64));
+            }
+        }
+        let a = CsrMatrix::from_triplets(n, n, &t);
+        assert_eq!(a.scan_rows(0..n), RowFaults::default());
+        let (r1, r2) = (a.row_ptr[7], a.row_ptr[30] + 1);
+        let mut b = a.clone();
+        b.values[r1 + 1] = f64::NAN;
+        b.values[r2] = f64::INFINITY;
+        let whole = b.scan_rows(0..n);
+        assert_eq!(whole.non_finite, Some(r1 + 1));
+        assert_eq!(whole.structure, None);
+        // Rows 25 and 33 unsorted: the first is reported, and the values after it are
+        // not searched (the NaN of row 7 still is).
+        let mut c = b.clone();
+        for row in [25, 33] {
+            let p = c.row_ptr[row];
+            c.col_idx.swap(p, p + 1);
+        }
+        assert_eq!(c.scan_rows(0..n).structure, Some(25));
+        assert_eq!(c.validate(), Err(MatrixError::UnsortedRow { row: 25 }));
+        for m in [&b, &c] {
+            let whole = m.scan_rows(0..n);
+            for cut in 0..=n {
+                let (lo, hi) = (m.scan_rows(0..cut), m.scan_rows(cut..n));
+                assert_eq!(lo.merge(hi), whole, "cut at {cut}");
+                assert_eq!(hi.merge(lo), whole, "cut at {cut}, merged the other way");
+            }
+        }
+        let mut d = a.clone();
+        d.row_ptr[10] = d.row_ptr[9] - 1;
+        assert_eq!(d.scan_rows(0..n).structure, Some(9));
+        assert!(matches!(d.validate(), Err(MatrixError::Structure(m)) if m.contains("row 9")));
+    }
 
     /// The blocked search finds the first NaN or ±∞ wherever it sits (inside a block, at
     /// a block's first or last entry, in the short last block), and nothing in a finite

@@ -191,11 +191,11 @@ mod tests {
         let u = exact(&p);
         let k = p.stiffness(&intact);
         let mut direct = krylov_recycle::cholesky_updown::UpdatableCholesky::new(&k).unwrap();
-        let factors = p.critical_factors(&p.full_displacement(&u, 1.0), &intact);
+        let factors = p.critical_factors(&p.full_displacement(&u, 1.0), &intact, None);
         let mut order: Vec<usize> = (0..n_b).collect();
         order.sort_by(|&a, &b| factors[a].total_cmp(&factors[b]));
         let weakest = |v: &[f64]| {
-            let f = p.critical_factors(&p.full_displacement(v, 1.0), &intact);
+            let f = p.critical_factors(&p.full_displacement(v, 1.0), &intact, None);
             (0..n_b).min_by(|&a, &b| f[a].total_cmp(&f[b])).unwrap()
         };
         let b0 = order[0];

@@ -7,6 +7,7 @@
 //! break and are absent from the result file's `/mesh/bonds` (the notch ends stay in its
 //! `config` attribute).
 
+use std::ops::Range;
 use std::time::Instant;
 
 use beam_fem::{
@@ -14,9 +15,26 @@ use beam_fem::{
 };
 use krylov_recycle::{CsrMatrix, SymBlock};
 use lattice_mesh::{Bond, BoxSpec, Lattice};
+use rayon::prelude::*;
 
 use crate::config::{RunConfig, Selection, dof_index, face_from_name};
 use crate::error::DriverError;
+
+/// Bonds per task of the parallel criterion evaluation.
+const CRITERION_CHUNK: usize = 8192;
+
+/// The weaker of two candidates (smaller load factor, then lower bond index): the merge
+/// of [`Problem::weakest`]'s chunks, which gives the bond a sequential scan gives.
+fn weaker(a: Option<(usize, f64)>, b: Option<(usize, f64)>) -> Option<(usize, f64)> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(if y.1 < x.1 || (y.1 == x.1 && y.0 < x.0) {
+            y
+        } else {
+            x
+        }),
+        (x, y) => x.or(y),
+    }
+}
 
 /// The problem ready to be solved.
 pub struct Problem {
@@ -35,6 +53,9 @@ pub struct Problem {
     pub constrained: Vec<bool>,
     /// Per particle: carries a non-zero prescribed value.
     pub loaded_particle: Vec<bool>,
+    /// The bonds with a loaded particle at one end at least: the only ones whose forces
+    /// enter the reaction.
+    pub loaded_bonds: Vec<usize>,
     /// Per bond: may break.
     pub breakable: Vec<bool>,
     /// Largest |prescribed value|: the displacement the unit load imposes.
@@ -99,6 +120,13 @@ impl Problem {
         loaded.dedup_by_key(|&mut (g, _)| g);
         let unit_displacement = loaded.iter().fold(0.0f64, |m, &(_, v)| m.max(v.abs()));
 
+        let loaded_bonds = (0..lattice.bonds.len())
+            .filter(|&b| {
+                let bond = &lattice.bonds[b];
+                loaded_particle[bond.i as usize] || loaded_particle[bond.j as usize]
+            })
+            .collect();
+
         let radius = config.loading.protect_radius * p.h;
         let breakable = protect(&lattice, &constrained, radius);
         let mode = if config.material.linear_criterion {
@@ -118,6 +146,7 @@ impl Problem {
             loaded,
             constrained,
             loaded_particle,
+            loaded_bonds,
             breakable,
             unit_displacement,
             mesh_s,
@@ -138,11 +167,33 @@ impl Problem {
     /// All dofs (particles × dofs per particle) from the free solution, prescribed
     /// values scaled by `scale` with the free part.
     pub fn full_displacement(&self, u_free: &[f64], scale: f64) -> Vec<f64> {
-        let mut full = beam_fem::full_displacement(&self.dofmap, u_free, 1.0);
-        if scale != 1.0 {
-            full.iter_mut().for_each(|x| *x *= scale);
-        }
+        let mut full = vec![0.0; self.dofmap.n_dofs()];
+        self.full_displacement_into(u_free, scale, &mut full);
         full
+    }
+
+    /// [`Problem::full_displacement`] into `full` (of all dofs' length).
+    ///
+    /// # Panics
+    /// If `u_free` or `full` has the wrong length.
+    pub fn full_displacement_into(&self, u_free: &[f64], scale: f64, full: &mut [f64]) {
+        assert_eq!(
+            u_free.len(),
+            self.dofmap.n_free,
+            "u_free has the wrong length"
+        );
+        assert_eq!(
+            full.len(),
+            self.dofmap.n_dofs(),
+            "full has the wrong length"
+        );
+        let d = &self.dofmap;
+        for ((x, k), &v) in full.iter_mut().zip(&d.free_index).zip(&d.prescribed_value) {
+            *x = match k {
+                Some(k) => scale * u_free[*k as usize],
+                None => scale * v,
+            };
+        }
     }
 
     /// The explicit stiffness change when bond `b` breaks, on free dofs.
@@ -151,34 +202,77 @@ impl Problem {
     }
 
     /// The breakable intact bond with the smallest critical load factor under the
-    /// displacement `u_full` (ties: lowest index), or `None` if none can break.
-    pub fn weakest(&self, u_full: &[f64], intact: &[bool]) -> Option<(usize, f64)> {
-        let mut best: Option<(usize, f64)> = None;
-        for b in 0..self.lattice.bonds.len() {
-            if !(intact[b] && self.breakable[b]) {
-                continue;
+    /// displacement `u_full` (ties: lowest index), or `None` if none can break. With a
+    /// `pool` the bonds are split in fixed chunks between its threads; the merge keeps
+    /// the same bond, so the result does not depend on the thread count.
+    pub fn weakest(
+        &self,
+        u_full: &[f64],
+        intact: &[bool],
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Option<(usize, f64)> {
+        let scan = |bonds: Range<usize>| {
+            let mut best: Option<(usize, f64)> = None;
+            for b in bonds {
+                if !(intact[b] && self.breakable[b]) {
+                    continue;
+                }
+                let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
+                let lambda = self.criterion.critical_factor(kin.strain, kin.rotation);
+                if lambda.is_finite() && best.is_none_or(|(_, l)| lambda < l) {
+                    best = Some((b, lambda));
+                }
             }
-            let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
-            let lambda = self.criterion.critical_factor(kin.strain, kin.rotation);
-            if lambda.is_finite() && best.is_none_or(|(_, l)| lambda < l) {
-                best = Some((b, lambda));
-            }
+            best
+        };
+        let nb = self.lattice.bonds.len();
+        match pool {
+            Some(pool) if nb > CRITERION_CHUNK => pool.install(|| {
+                (0..nb.div_ceil(CRITERION_CHUNK))
+                    .into_par_iter()
+                    .map(|c| scan(c * CRITERION_CHUNK..((c + 1) * CRITERION_CHUNK).min(nb)))
+                    .reduce(|| None, weaker)
+            }),
+            _ => scan(0..nb),
         }
-        best
     }
 
-    /// Critical load factor of every breakable intact bond (`INFINITY` otherwise).
-    pub fn critical_factors(&self, u_full: &[f64], intact: &[bool]) -> Vec<f64> {
-        (0..self.lattice.bonds.len())
-            .map(|b| {
-                if intact[b] && self.breakable[b] {
-                    let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
-                    self.criterion.critical_factor(kin.strain, kin.rotation)
-                } else {
-                    f64::INFINITY
-                }
-            })
-            .collect()
+    /// Critical load factor of every breakable intact bond (`INFINITY` otherwise), on
+    /// `pool`'s threads when given (each factor is computed alone, so the values do not
+    /// depend on the thread count).
+    pub fn critical_factors(
+        &self,
+        u_full: &[f64],
+        intact: &[bool],
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Vec<f64> {
+        let factor = |b: usize| {
+            if intact[b] && self.breakable[b] {
+                let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
+                self.criterion.critical_factor(kin.strain, kin.rotation)
+            } else {
+                f64::INFINITY
+            }
+        };
+        let mut factors = vec![f64::INFINITY; self.lattice.bonds.len()];
+        let fill = |(c, out): (usize, &mut [f64])| {
+            for (k, x) in out.iter_mut().enumerate() {
+                *x = factor(c * CRITERION_CHUNK + k);
+            }
+        };
+        match pool {
+            Some(pool) => pool.install(|| {
+                factors
+                    .par_chunks_mut(CRITERION_CHUNK)
+                    .enumerate()
+                    .for_each(fill)
+            }),
+            None => factors
+                .chunks_mut(CRITERION_CHUNK)
+                .enumerate()
+                .for_each(fill),
+        }
+        factors
     }
 
     /// Reaction force on the loaded set under `u_full`, projected on the unit-load
@@ -187,12 +281,11 @@ impl Problem {
         let dpp = self.dofmap.dofs_per_particle;
         let mut force = 0.0;
         let mut fe = vec![0.0; 2 * dpp];
-        for (b, bond) in self.lattice.bonds.iter().enumerate() {
-            if !intact[b]
-                || !(self.loaded_particle[bond.i as usize] || self.loaded_particle[bond.j as usize])
-            {
+        for &b in &self.loaded_bonds {
+            if !intact[b] {
                 continue;
             }
+            let bond = &self.lattice.bonds[b];
             beam_fem::element_forces(&self.model, u_full, b, &mut fe);
             for (end, p) in [bond.i as usize, bond.j as usize].into_iter().enumerate() {
                 if !self.loaded_particle[p] {
@@ -347,4 +440,73 @@ fn protect(lattice: &Lattice, constrained: &[bool], radius: f64) -> Vec<bool> {
         });
     }
     breakable
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Chunks merged in any grouping give the candidate of one sequential scan, ties
+    /// (equal factors) included.
+    #[test]
+    fn the_merge_of_weakest_candidates_is_the_sequential_choice() {
+        let lambdas = [3.0, 1.0, 2.0, 1.0, 5.0, 1.0, 0.5, 0.5, 7.0];
+        let seq = lambdas
+            .iter()
+            .enumerate()
+            .fold(None, |best: Option<(usize, f64)>, (b, &l)| {
+                if best.is_none_or(|(_, x)| l < x) {
+                    Some((b, l))
+                } else {
+                    best
+                }
+            });
+        assert_eq!(seq, Some((6, 0.5)));
+        for cut in 0..=lambdas.len() {
+            let part = |r: Range<usize>| r.map(|b| Some((b, lambdas[b]))).fold(None, weaker);
+            let (lo, hi) = (part(0..cut), part(cut..lambdas.len()));
+            assert_eq!(weaker(lo, hi), seq, "cut {cut}");
+            assert_eq!(weaker(hi, lo), seq, "cut {cut}, the other way");
+        }
+    }
+
+    /// On a lattice of several chunks of bonds, the criterion on 1, 2 and 3 threads
+    /// picks the same bond with the same factor, and every factor has the same bits.
+    #[test]
+    fn the_criterion_gives_the_same_bits_on_any_thread_count() {
+        let mut c = RunConfig::builtin("p0").unwrap();
+        c.scale_cells(&[90, 90]).unwrap();
+        let p = Problem::build(&c).unwrap();
+        let nb = p.lattice.bonds.len();
+        assert!(nb > 2 * CRITERION_CHUNK, "{nb} bonds");
+        let mut intact = vec![true; nb];
+        intact[nb / 3] = false;
+        let k = p.stiffness(&intact);
+        let f = p.load(&intact);
+        let mut s = krylov_recycle::cholesky_updown::UpdatableCholesky::new(&k).unwrap();
+        let mut u = f.clone();
+        s.solve_in_place(&mut u).unwrap();
+        let full = p.full_displacement(&u, 1.0);
+        let seq = p.weakest(&full, &intact, None).unwrap();
+        let factors = p.critical_factors(&full, &intact, None);
+        let min = (0..nb)
+            .filter(|&b| factors[b].is_finite())
+            .min_by(|&a, &b| factors[a].total_cmp(&factors[b]).then(a.cmp(&b)))
+            .unwrap();
+        assert_eq!(seq, (min, factors[min]));
+        for threads in [2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            assert_eq!(p.weakest(&full, &intact, Some(&pool)), Some(seq));
+            let par = p.critical_factors(&full, &intact, Some(&pool));
+            assert!(
+                factors
+                    .iter()
+                    .zip(&par)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+    }
 }

@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use cholesky_updown::CsrMatrix;
+use cholesky_updown::{CsrMatrix, RowFaults};
 
 /// Maximum number of blocks of a reduction (the block sums live on the stack).
 const MAX_BLOCKS: usize = 256;
@@ -293,6 +293,22 @@ impl Exec {
                     .for_each(|(yc, xc)| f(yc, xc))
             }),
             _ => f(y, x),
+        }
+    }
+
+    /// [`CsrMatrix::scan_rows`] over all rows, the rows split in fixed chunks across
+    /// the pool (the merge keeps the first fault of each kind, so the result does not
+    /// depend on the split). The header must be valid
+    /// ([`CsrMatrix::validate_header`]).
+    pub fn scan_rows(&self, a: &CsrMatrix) -> RowFaults {
+        match &self.pool {
+            Some(pool) if a.nrows > SPMV_ROWS => pool.install(|| {
+                (0..a.nrows.div_ceil(SPMV_ROWS))
+                    .into_par_iter()
+                    .map(|c| a.scan_rows(c * SPMV_ROWS..((c + 1) * SPMV_ROWS).min(a.nrows)))
+                    .reduce(RowFaults::default, RowFaults::merge)
+            }),
+            _ => a.scan_rows(0..a.nrows),
         }
     }
 

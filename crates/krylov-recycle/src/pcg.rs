@@ -575,8 +575,9 @@ pub(crate) fn finish(
     }
 }
 
-/// Checks that `k` is a well-formed, finite `n × n` matrix.
-pub(crate) fn validate_matrix(k: &CsrMatrix, n: usize) -> Result<(), SolveError> {
+/// Checks that `k` is a well-formed, finite `n × n` matrix, in one pass over its rows
+/// on `exec`'s threads.
+pub(crate) fn validate_matrix(exec: &Exec, k: &CsrMatrix, n: usize) -> Result<(), SolveError> {
     for (what, got) in [("K rows", k.nrows), ("K columns", k.ncols)] {
         if got != n {
             return Err(SolveError::DimensionMismatch {
@@ -586,8 +587,12 @@ pub(crate) fn validate_matrix(k: &CsrMatrix, n: usize) -> Result<(), SolveError>
             });
         }
     }
-    k.validate().map_err(SolveError::InvalidMatrix)?;
-    if let Some(index) = k.first_non_finite() {
+    k.validate_header().map_err(SolveError::InvalidMatrix)?;
+    let faults = exec.scan_rows(k);
+    if let Some(row) = faults.structure {
+        return Err(SolveError::InvalidMatrix(k.row_fault(row)));
+    }
+    if let Some(index) = faults.non_finite {
         return Err(SolveError::NonFinite { what: "K", index });
     }
     Ok(())

@@ -170,7 +170,7 @@ impl SequenceSolver {
         if is_direct(self.active) || self.ic.is_none() {
             return Ok(());
         }
-        validate_matrix(k, self.n)?;
+        validate_matrix(&self.exec, k, self.n)?;
         let t = Instant::now();
         let ic = self.build_ic(k)?;
         let (s, attempts) = self.rebuilt_ic.unwrap_or((0.0, 0));
@@ -494,7 +494,7 @@ impl SequenceSolver {
 
     fn validate(&self, k: &CsrMatrix, f: &[f64], u: &[f64]) -> Result<(), SolveError> {
         let n = k.nrows;
-        validate_matrix(k, n)?;
+        validate_matrix(&self.exec, k, n)?;
         check_vec("f", f, n)?;
         if u.len() != n {
             return Err(SolveError::DimensionMismatch {

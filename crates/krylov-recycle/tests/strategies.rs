@@ -770,3 +770,46 @@ fn pcg_and_ic_refuse_parameters_out_of_range() {
         }
     }
 }
+
+#[test]
+fn a_matrix_fault_is_the_same_error_whatever_the_thread_count() {
+    // 3 600 rows: more than one chunk of the parallel row scan.
+    let k = laplace2d(60, 60);
+    let n = k.nrows;
+    let mut nan = k.clone();
+    let (in_row_2500, in_row_300) = (k.row_ptr[2500] + 1, k.row_ptr[300]);
+    nan.values[in_row_2500] = f64::NAN;
+    nan.values[in_row_300] = f64::INFINITY;
+    let mut unsorted = nan.clone();
+    let p = unsorted.row_ptr[3000];
+    unsorted.col_idx.swap(p, p + 1);
+    let cases = [
+        (
+            nan,
+            SolveError::NonFinite {
+                what: "K",
+                index: in_row_300,
+            },
+        ),
+        (
+            unsorted,
+            SolveError::InvalidMatrix(MatrixError::UnsortedRow { row: 3000 }),
+        ),
+    ];
+    for (bad, expected) in cases {
+        for threads in [1, 2, 3] {
+            let mut s = SequenceSolver::new(Params {
+                strategy: Strategy::DirectUpdate,
+                threads,
+                ..Params::default()
+            })
+            .unwrap();
+            let mut u = vec![0.0; n];
+            assert_eq!(
+                s.solve(&bad, &vec![1.0; n], None, &mut u),
+                Err(expected.clone()),
+                "{threads} threads"
+            );
+        }
+    }
+}

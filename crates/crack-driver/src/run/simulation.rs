@@ -200,6 +200,10 @@ pub(super) struct Simulation<'a> {
     u: Vec<f64>,
     /// The displacement of the last recorded point (all dofs, times its load factor).
     last_u_full: Vec<f64>,
+    /// All dofs of the last solution under the unit load (reused from step to step).
+    u_full: Vec<f64>,
+    /// The threads of the criterion's evaluation (`None`: the calling thread).
+    pool: Option<rayon::ThreadPool>,
     totals: Totals,
     /// Steps of an earlier invocation of a resumed run.
     done_steps: Vec<StepRecord>,
@@ -260,6 +264,7 @@ impl<'a> Simulation<'a> {
             "problem built"
         );
         let strategy_used = params.strategy;
+        let threads = params.threads;
         let certifier = options
             .certify
             .then(|| Certifier::new(&problem, options.certify_load_tol));
@@ -268,10 +273,21 @@ impl<'a> Simulation<'a> {
             solver.reuse_analysis(a);
         }
         let stored_solve_s = done_steps.iter().map(|s| s.solve_time).sum();
+        let pool = (threads > 1)
+            .then(|| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .ok()
+            })
+            .flatten();
+        let n_dofs = problem.dofmap.n_dofs();
         Ok(Self {
             options,
             u: vec![0.0; problem.dofmap.n_free],
-            last_u_full: vec![0.0; problem.lattice.len() * problem.dofmap.dofs_per_particle],
+            last_u_full: vec![0.0; n_dofs],
+            u_full: vec![0.0; n_dofs],
+            pool,
             peak_force: done_steps.iter().fold(0.0f64, |m, s| m.max(s.force)),
             steps: done_steps.len(),
             records: done_steps.len(),
@@ -354,7 +370,9 @@ impl<'a> Simulation<'a> {
         while self.steps < self.config.loading.max_steps {
             let start = Instant::now();
             let info = self.solve_system()?;
-            let u_full = self.problem.full_displacement(&self.u, 1.0);
+            let mut u_full = std::mem::take(&mut self.u_full);
+            self.problem
+                .full_displacement_into(&self.u, 1.0, &mut u_full);
             let unit_force = self.problem.reaction(&u_full, &self.state.intact);
             let t = Instant::now();
             let events = match self.config.loading.algorithm {
@@ -370,7 +388,9 @@ impl<'a> Simulation<'a> {
                 break;
             };
             let fragments = self.state.fragments.len();
-            let failure = self.record(events, &u_full, unit_force, &info, timing)?;
+            let failure = self.record(events, &u_full, unit_force, &info, timing);
+            self.u_full = u_full;
+            let failure = failure?;
             self.steps += 1;
             if failure.is_none() && self.state.fragments.len() > fragments {
                 rebuild_preconditioner(&mut self.solver, &self.state, self.steps - 1)?;
@@ -423,7 +443,9 @@ impl<'a> Simulation<'a> {
     /// Elastic prediction (paper 2.2.2, step 2): the intact bond with the smallest
     /// critical load factor breaks at that factor; `None` if no bond can break.
     fn elastic_prediction(&self, u_full: &[f64]) -> Option<Vec<Event>> {
-        let (b, lambda) = self.problem.weakest(u_full, &self.state.intact)?;
+        let (b, lambda) = self
+            .problem
+            .weakest(u_full, &self.state.intact, self.pool.as_ref())?;
         Some(vec![(lambda, vec![b])])
     }
 
@@ -433,7 +455,9 @@ impl<'a> Simulation<'a> {
     /// level stays until a solve breaks nothing (that equilibrium is recorded too);
     /// without, it rises after every solve. `None` if no bond can break.
     fn monotonic(&mut self, u_full: &[f64]) -> Option<Vec<Event>> {
-        let factors = self.problem.critical_factors(u_full, &self.state.intact);
+        let factors = self
+            .problem
+            .critical_factors(u_full, &self.state.intact, self.pool.as_ref());
         let min = factors.iter().copied().fold(f64::INFINITY, f64::min);
         if !min.is_finite() {
             return None;
@@ -495,7 +519,9 @@ impl<'a> Simulation<'a> {
                 criterion_time: if first { timing.criterion_s } else { 0.0 },
                 step_time: 0.0,
             };
-            self.last_u_full = u_full.iter().map(|x| x * load_factor).collect();
+            for (last, x) in self.last_u_full.iter_mut().zip(u_full) {
+                *last = x * load_factor;
+            }
             let mut failure = None;
             for &b in &broken {
                 if let Err(status) = self.state.break_bond(&self.problem, b, self.records) {
