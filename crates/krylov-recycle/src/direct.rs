@@ -176,6 +176,7 @@ impl SequenceStrategy for DirectUpdateStrategy {
             _ => true,
         };
         if fresh {
+            cx.check_matrix(k)?;
             let t = Instant::now();
             self.factor_afresh(k, cx.params)?;
             info.precond_s = t.elapsed().as_secs_f64();
@@ -191,7 +192,8 @@ impl SequenceStrategy for DirectUpdateStrategy {
         info.iter_s = t.elapsed().as_secs_f64();
         info.rel_residual = cx.rel_residual(sys, u);
         if !fresh && info.rel_residual > cx.params.tol {
-            // Round-off accumulated over many updates: start again from `k`.
+            // Round-off accumulated over many updates: start again from `k` (checked
+            // by the residual's pass: a fault there makes the residual NaN).
             let t = Instant::now();
             c.refactor(k).map_err(updown_error)?;
             u.copy_from_slice(f);

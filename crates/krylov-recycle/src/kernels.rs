@@ -312,6 +312,42 @@ impl Exec {
         }
     }
 
+    /// `y = A x` with [`CsrMatrix::scan_rows`] of the same rows, chunk by chunk: each
+    /// chunk of rows is checked just before it is multiplied, while it is in cache, so
+    /// the matrix is read from memory once for both. A chunk with a fault is not
+    /// multiplied (its rows of `y` are left as they were) and the faults are returned,
+    /// merged as by [`Exec::scan_rows`]. The header must be valid
+    /// ([`CsrMatrix::validate_header`]).
+    ///
+    /// # Panics
+    /// On dimension mismatch.
+    #[track_caller]
+    pub fn checked_spmv(&self, a: &CsrMatrix, x: &[f64], y: &mut [f64]) -> RowFaults {
+        assert_eq!(x.len(), a.ncols);
+        assert_eq!(y.len(), a.nrows);
+        let chunk = |(c, yc): (usize, &mut [f64])| {
+            let row0 = c * SPMV_ROWS;
+            let faults = a.scan_rows(row0..row0 + yc.len());
+            if faults == RowFaults::default() {
+                spmv_rows(a, row0, x, yc);
+            }
+            faults
+        };
+        match &self.pool {
+            Some(pool) if a.nrows > SPMV_ROWS => pool.install(|| {
+                y.par_chunks_mut(SPMV_ROWS)
+                    .enumerate()
+                    .map(chunk)
+                    .reduce(RowFaults::default, RowFaults::merge)
+            }),
+            _ => y
+                .chunks_mut(SPMV_ROWS)
+                .enumerate()
+                .map(chunk)
+                .fold(RowFaults::default(), RowFaults::merge),
+        }
+    }
+
     /// `y = A x`, rows split in fixed chunks across the pool.
     ///
     /// # Panics

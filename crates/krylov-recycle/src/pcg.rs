@@ -578,6 +578,13 @@ pub(crate) fn finish(
 /// Checks that `k` is a well-formed, finite `n × n` matrix, in one pass over its rows
 /// on `exec`'s threads.
 pub(crate) fn validate_matrix(exec: &Exec, k: &CsrMatrix, n: usize) -> Result<(), SolveError> {
+    validate_shape(k, n)?;
+    crate::strategy::fault_error(k, exec.scan_rows(k))
+}
+
+/// The checks of [`validate_matrix`] that do not read the rows: `n × n` and the CSR
+/// header ([`CsrMatrix::validate_header`]).
+pub(crate) fn validate_shape(k: &CsrMatrix, n: usize) -> Result<(), SolveError> {
     for (what, got) in [("K rows", k.nrows), ("K columns", k.ncols)] {
         if got != n {
             return Err(SolveError::DimensionMismatch {
@@ -587,15 +594,7 @@ pub(crate) fn validate_matrix(exec: &Exec, k: &CsrMatrix, n: usize) -> Result<()
             });
         }
     }
-    k.validate_header().map_err(SolveError::InvalidMatrix)?;
-    let faults = exec.scan_rows(k);
-    if let Some(row) = faults.structure {
-        return Err(SolveError::InvalidMatrix(k.row_fault(row)));
-    }
-    if let Some(index) = faults.non_finite {
-        return Err(SolveError::NonFinite { what: "K", index });
-    }
-    Ok(())
+    k.validate_header().map_err(SolveError::InvalidMatrix)
 }
 
 /// Checks length and finiteness of a vector.

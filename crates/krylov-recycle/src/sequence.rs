@@ -25,13 +25,14 @@ use crate::kernels::Exec;
 use crate::params::{Params, SolveInfo, StopRule, Strategy};
 use crate::pcg::{
     CgWorkspace, EarlyStop, PcgStrategy, check_vec, finish, true_rel_residual, validate_matrix,
+    validate_shape,
 };
 use crate::reortho::ReorthoStrategy;
 use crate::ritz::RitzSelection;
 use crate::srks::SrksStrategy;
-use crate::strategy::{Context, Recycled, SequenceStrategy, System};
+use crate::strategy::{Context, Recycled, SequenceStrategy, System, fault_error};
 use cholesky_updown::ordering::Analysis;
-use cholesky_updown::{CsrMatrix, SymBlock};
+use cholesky_updown::{CsrMatrix, RowFaults, SymBlock};
 
 type Observer = Box<dyn FnMut(usize, f64) + Send>;
 
@@ -334,7 +335,14 @@ impl SequenceSolver {
         u: &mut [f64],
         accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
     ) -> Result<SolveInfo, SolveError> {
-        if let Err(e) = self.validate(k, f, u) {
+        // Direct-update with a change reads K only for the residual after the update:
+        // its rows are checked in that pass instead of one of their own.
+        let defer_k = self.active == Strategy::DirectUpdate
+            && self.state.is_some()
+            && self.systems > 0
+            && change.is_some()
+            && k.nrows == self.n;
+        if let Err(e) = self.validate(k, f, u, defer_k) {
             if let Some(s) = self.state.as_mut() {
                 s.missed_change();
             }
@@ -374,7 +382,7 @@ impl SequenceSolver {
         }
         let sys = System { k, f, change };
         let mut info = SolveInfo::default();
-        let res = self.dispatch(&sys, u, accept, &mut info);
+        let res = self.dispatch(&sys, u, accept, &mut info, defer_k);
         let res = finish(res, info, u);
         if res.is_ok() {
             self.systems += 1;
@@ -393,6 +401,7 @@ impl SequenceSolver {
         u: &mut [f64],
         accept: Option<&mut dyn FnMut(&Certificate<'_>) -> bool>,
         info: &mut SolveInfo,
+        k_unchecked: bool,
     ) -> Result<(), SolveError> {
         let iterative = !is_direct(self.active);
         let (precond_built, tol_abs, mu) = if iterative {
@@ -428,8 +437,18 @@ impl SequenceSolver {
             early_stop,
             lambda_min: self.lambda_min,
             rebuild_precond: false,
+            k_unchecked,
+            k_faults: RowFaults::default(),
         };
-        let res = state.solve(&mut cx, sys, u, info);
+        let mut res = state.solve(&mut cx, sys, u, info);
+        if res.is_ok()
+            && let Err(e) = fault_error(sys.k, cx.k_faults)
+        {
+            // The factor holds the change, but K does not describe it: start afresh
+            // from the next valid K.
+            state.missed_change();
+            res = Err(e);
+        }
         self.lambda_min = cx.lambda_min;
         if cx.rebuild_precond {
             self.refresh_ic = true;
@@ -492,9 +511,21 @@ impl SequenceSolver {
             .filter(|&mu| mu > 0.0 && mu.is_finite())
     }
 
-    fn validate(&self, k: &CsrMatrix, f: &[f64], u: &[f64]) -> Result<(), SolveError> {
+    /// Checks the inputs; with `defer_k` only `K`'s shape and header (its rows are
+    /// checked with the residual, [`Context::rel_residual`]).
+    fn validate(
+        &self,
+        k: &CsrMatrix,
+        f: &[f64],
+        u: &[f64],
+        defer_k: bool,
+    ) -> Result<(), SolveError> {
         let n = k.nrows;
-        validate_matrix(&self.exec, k, n)?;
+        if defer_k {
+            validate_shape(k, n)?;
+        } else {
+            validate_matrix(&self.exec, k, n)?;
+        }
         check_vec("f", f, n)?;
         if u.len() != n {
             return Err(SolveError::DimensionMismatch {

@@ -53,6 +53,13 @@ pub(crate) struct Context<'a> {
     pub lambda_min: Option<f64>,
     /// Set by a strategy to have IC(ξ) rebuilt from the next system's matrix.
     pub rebuild_precond: bool,
+    /// `K`'s rows have not been checked yet ([`CsrMatrix::scan_rows`]): a strategy that
+    /// reads `K` only for the residual leaves the check to it
+    /// ([`Context::rel_residual`]); one that reads more calls
+    /// [`Context::check_matrix`] first.
+    pub k_unchecked: bool,
+    /// The faults the residual's check found (none when it passed or did not run).
+    pub k_faults: cholesky_updown::RowFaults,
 }
 
 impl Context<'_> {
@@ -95,10 +102,54 @@ impl Context<'_> {
         res
     }
 
-    /// `‖f − K u‖ / ‖f‖`.
+    /// `‖f − K u‖ / ‖f‖`. With `k_unchecked`, the rows of `K` are checked in the same
+    /// pass ([`Exec::checked_spmv`]); a fault is kept in `k_faults` for the sequence
+    /// solver to report, and the residual is then NaN.
     pub fn rel_residual(&mut self, sys: &System<'_>, u: &[f64]) -> f64 {
-        true_rel_residual(self.exec, sys.k, sys.f, u, &mut self.ws.t)
+        if !self.k_unchecked {
+            return true_rel_residual(self.exec, sys.k, sys.f, u, &mut self.ws.t);
+        }
+        let t = &mut self.ws.t;
+        let faults = self.exec.checked_spmv(sys.k, u, t);
+        self.k_unchecked = false;
+        if faults != cholesky_updown::RowFaults::default() {
+            self.k_faults = faults;
+            return f64::NAN;
+        }
+        for (ti, fi) in t.iter_mut().zip(sys.f) {
+            *ti = fi - *ti;
+        }
+        let (nr, nf) = (self.exec.norm(t), self.exec.norm(sys.f));
+        if nf > 0.0 { nr / nf } else { nr }
     }
+
+    /// Checks `K` now if it has not been ([`Context::k_unchecked`]), before a strategy
+    /// reads more of it than the residual.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`] or [`SolveError::NonFinite`] for `K`.
+    pub fn check_matrix(&mut self, k: &CsrMatrix) -> Result<(), SolveError> {
+        if self.k_unchecked {
+            self.k_unchecked = false;
+            fault_error(k, self.exec.scan_rows(k))?;
+        }
+        Ok(())
+    }
+}
+
+/// The error for the faults of `k`'s rows, structure first ([`SolveError::InvalidMatrix`],
+/// then [`SolveError::NonFinite`]); `Ok` for none.
+pub(crate) fn fault_error(
+    k: &CsrMatrix,
+    faults: cholesky_updown::RowFaults,
+) -> Result<(), SolveError> {
+    if let Some(row) = faults.structure {
+        return Err(SolveError::InvalidMatrix(k.row_fault(row)));
+    }
+    if let Some(index) = faults.non_finite {
+        return Err(SolveError::NonFinite { what: "K", index });
+    }
+    Ok(())
 }
 
 /// What a strategy recycles, for the accessors of the sequence solver.

@@ -813,3 +813,73 @@ fn a_matrix_fault_is_the_same_error_whatever_the_thread_count() {
         }
     }
 }
+
+/// After the first system, direct-update checks K's rows in the residual's pass: a
+/// fault of K there is the same error as the up-front check gives (for 1 and 2 threads),
+/// and the next system with a valid K is solved afresh, to the direct solution.
+#[test]
+fn direct_update_checks_k_with_the_residual_after_a_change() {
+    let k0 = laplace2d(60, 60);
+    let n = k0.nrows;
+    let f = random_vec(n, 5);
+    let spring = |i: u32, j: u32| SymBlock::new(vec![i, j], vec![-0.5, 0.5, 0.5, -0.5]);
+    let first_fault = k0.row_ptr[2800] + 2;
+    for threads in [1, 2] {
+        let mut s = SequenceSolver::new(Params {
+            strategy: Strategy::DirectUpdate,
+            threads,
+            ..Params::default()
+        })
+        .unwrap();
+        let mut u = vec![0.0; n];
+        s.solve(&k0, &f, None, &mut u).unwrap();
+        let mut k1 = k0.clone();
+        let c1 = [spring(10, 11)];
+        k1.add_sym_block(&c1[0]).unwrap();
+        let mut bad = k1.clone();
+        bad.values[first_fault] = f64::NAN;
+        bad.values[k0.row_ptr[3500]] = f64::INFINITY;
+        assert_eq!(
+            s.solve(&bad, &f, Some(&c1), &mut u),
+            Err(SolveError::NonFinite {
+                what: "K",
+                index: first_fault,
+            }),
+            "{threads} threads"
+        );
+        let p = k1.row_ptr[1234];
+        let c2 = [spring(20, 21)];
+        let mut k2 = k1.clone();
+        k2.add_sym_block(&c2[0]).unwrap();
+        let mut unsorted2 = k2.clone();
+        unsorted2.col_idx.swap(p, p + 1);
+        assert_eq!(
+            s.solve(&unsorted2, &f, Some(&c2), &mut u),
+            Err(SolveError::InvalidMatrix(MatrixError::UnsortedRow {
+                row: 1234
+            })),
+            "{threads} threads"
+        );
+        // The factor cannot be trusted after a rejected K: the next valid system is
+        // factored afresh, whatever change comes with it.
+        let c3 = [spring(30, 31)];
+        let mut k3 = k2.clone();
+        k3.add_sym_block(&c3[0]).unwrap();
+        let info = s.solve(&k3, &f, Some(&c3), &mut u).unwrap();
+        assert!(info.rel_residual <= 1e-12, "{}", info.rel_residual);
+        let mut direct = SequenceSolver::new(Params {
+            strategy: Strategy::Direct,
+            ..Params::default()
+        })
+        .unwrap();
+        let mut v = vec![0.0; n];
+        direct.solve(&k3, &f, None, &mut v).unwrap();
+        let diff = u
+            .iter()
+            .zip(&v)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let scale = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        assert!(diff <= 1e-12 * scale, "{diff:e} against {scale:e}");
+    }
+}
