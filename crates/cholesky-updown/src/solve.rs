@@ -393,18 +393,24 @@ fn dot_long_body(a: &[f64], b: &[f64]) -> f64 {
     acc[0] + tail
 }
 
-/// Asks for supernode `s`'s values and pattern one step ahead of its backward step: the
-/// blocks of a 2D factor are short (most under 1 KB) and visited in decreasing address
-/// order, so the hardware prefetcher alone meets each one too late. (On the PA factor
-/// the backward solve took 0.85 of its time with this hint for the next supernode; the
-/// first 2 KB of the third next, or only the first 16 KB of the next, gained less.)
+/// Lines of a block [`prefetch_supernode`] asks for at most: the start of a wide block is
+/// enough for the hardware prefetcher to follow, and asking for all of a 3D panel (up to
+/// megabytes) would evict what is being read.
+const PREFETCH_LINES: usize = 256;
+
+/// Asks for the start of supernode `s`'s values and pattern one step ahead of its
+/// backward step: the blocks of a 2D factor are short (most under 1 KB) and visited in
+/// decreasing address order, so the hardware prefetcher alone meets each one too late.
+/// (On the PA factor the backward solve took 0.85 of its time with this hint for the
+/// next supernode; the first 2 KB of the third next gained less.)
 #[inline(always)]
 fn prefetch_supernode(sym: &Supernodes, values: &[f64], s: usize) {
     let w = sym.supernode_end()[s] - sym.supernode_begin()[s];
     let pattern = sym.pattern(s);
     let base = sym.col_ptr_for_val()[s];
-    crate::simd::prefetch(values, base, base + (w + pattern.len()) * w);
-    crate::simd::prefetch(pattern, 0, pattern.len());
+    let len = ((w + pattern.len()) * w).min(8 * PREFETCH_LINES);
+    crate::simd::prefetch(values, base, base + len);
+    crate::simd::prefetch(pattern, 0, pattern.len().min(8 * PREFETCH_LINES));
 }
 
 /// [`backward_supernode`] on the whole of `y`.
