@@ -214,11 +214,7 @@ impl Problem {
         let scan = |bonds: Range<usize>| {
             let mut best: Option<(usize, f64)> = None;
             for b in bonds {
-                if !(intact[b] && self.breakable[b]) {
-                    continue;
-                }
-                let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
-                let lambda = self.criterion.critical_factor(kin.strain, kin.rotation);
+                let lambda = self.bond_factor(u_full, intact, b);
                 if lambda.is_finite() && best.is_none_or(|(_, l)| lambda < l) {
                     best = Some((b, lambda));
                 }
@@ -246,14 +242,7 @@ impl Problem {
         intact: &[bool],
         pool: Option<&rayon::ThreadPool>,
     ) -> Vec<f64> {
-        let factor = |b: usize| {
-            if intact[b] && self.breakable[b] {
-                let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
-                self.criterion.critical_factor(kin.strain, kin.rotation)
-            } else {
-                f64::INFINITY
-            }
-        };
+        let factor = |b: usize| self.bond_factor(u_full, intact, b);
         let mut factors = vec![f64::INFINITY; self.lattice.bonds.len()];
         let fill = |(c, out): (usize, &mut [f64])| {
             for (k, x) in out.iter_mut().enumerate() {
@@ -273,6 +262,17 @@ impl Problem {
                 .for_each(fill),
         }
         factors
+    }
+
+    /// Critical load factor of bond `b` under `u_full`, `INFINITY` unless it is intact
+    /// and breakable.
+    fn bond_factor(&self, u_full: &[f64], intact: &[bool], b: usize) -> f64 {
+        if intact[b] && self.breakable[b] {
+            let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
+            self.criterion.critical_factor(kin.strain, kin.rotation)
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Reaction force on the loaded set under `u_full`, projected on the unit-load

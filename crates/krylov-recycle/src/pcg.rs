@@ -368,6 +368,11 @@ pub(crate) fn true_rel_residual(
     t: &mut [f64],
 ) -> f64 {
     op.apply_exec(u, t, exec);
+    rel_residual_of_product(exec, f, t)
+}
+
+/// `‖f − t‖ / ‖f‖` for `t = K u`, leaving `f − t` in `t`.
+pub(crate) fn rel_residual_of_product(exec: &Exec, f: &[f64], t: &mut [f64]) -> f64 {
     for (ti, fi) in t.iter_mut().zip(f) {
         *ti = fi - *ti;
     }

@@ -17,7 +17,9 @@ use crate::error::SolveError;
 use crate::ic::IncompleteCholesky;
 use crate::kernels::Exec;
 use crate::params::{Params, SolveInfo};
-use crate::pcg::{CgWorkspace, EarlyStop, Hooks, cg_core, true_rel_residual};
+use crate::pcg::{
+    CgWorkspace, EarlyStop, Hooks, cg_core, rel_residual_of_product, true_rel_residual,
+};
 use crate::ritz::RitzSelection;
 use cholesky_updown::{CsrMatrix, SymBlock};
 
@@ -116,11 +118,7 @@ impl Context<'_> {
             self.k_faults = faults;
             return f64::NAN;
         }
-        for (ti, fi) in t.iter_mut().zip(sys.f) {
-            *ti = fi - *ti;
-        }
-        let (nr, nf) = (self.exec.norm(t), self.exec.norm(sys.f));
-        if nf > 0.0 { nr / nf } else { nr }
+        rel_residual_of_product(self.exec, sys.f, t)
     }
 
     /// Checks `K` now if it has not been ([`Context::k_unchecked`]), before a strategy

@@ -771,6 +771,16 @@ fn pcg_and_ic_refuse_parameters_out_of_range() {
     }
 }
 
+/// A direct-update sequence solver on `threads` threads.
+fn direct_update(threads: usize) -> SequenceSolver {
+    SequenceSolver::new(Params {
+        strategy: Strategy::DirectUpdate,
+        threads,
+        ..Params::default()
+    })
+    .unwrap()
+}
+
 #[test]
 fn a_matrix_fault_is_the_same_error_whatever_the_thread_count() {
     // 3 600 rows: more than one chunk of the parallel row scan.
@@ -798,12 +808,7 @@ fn a_matrix_fault_is_the_same_error_whatever_the_thread_count() {
     ];
     for (bad, expected) in cases {
         for threads in [1, 2, 3] {
-            let mut s = SequenceSolver::new(Params {
-                strategy: Strategy::DirectUpdate,
-                threads,
-                ..Params::default()
-            })
-            .unwrap();
+            let mut s = direct_update(threads);
             let mut u = vec![0.0; n];
             assert_eq!(
                 s.solve(&bad, &vec![1.0; n], None, &mut u),
@@ -825,12 +830,7 @@ fn direct_update_checks_k_with_the_residual_after_a_change() {
     let spring = |i: u32, j: u32| SymBlock::new(vec![i, j], vec![-0.5, 0.5, 0.5, -0.5]);
     let first_fault = k0.row_ptr[2800] + 2;
     for threads in [1, 2] {
-        let mut s = SequenceSolver::new(Params {
-            strategy: Strategy::DirectUpdate,
-            threads,
-            ..Params::default()
-        })
-        .unwrap();
+        let mut s = direct_update(threads);
         let mut u = vec![0.0; n];
         s.solve(&k0, &f, None, &mut u).unwrap();
         let mut k1 = k0.clone();
