@@ -77,6 +77,7 @@ pub mod simd;
 pub mod factor;
 mod numeric;
 pub mod ordering;
+pub mod partition;
 pub mod reference;
 mod solve;
 pub mod sparse;

@@ -46,7 +46,7 @@ use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
 };
 
-static METIS_LOCK: Mutex<()> = Mutex::new(());
+pub(crate) static METIS_LOCK: Mutex<()> = Mutex::new(());
 
 /// Why a symbolic analysis failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -58,10 +58,10 @@ pub enum AnalysisError {
     #[error("faer returned a simplicial analysis")]
     Simplicial,
     /// The compressed graph is too large for METIS's 32-bit indices.
-    #[error("nested dissection: {0} exceeds METIS's 32-bit indices")]
+    #[error("METIS: the {0} of the compressed graph exceeds its 32-bit indices")]
     MetisIndexOverflow(&'static str),
     /// METIS failed or returned an invalid permutation.
-    #[error("nested dissection: {0}")]
+    #[error("METIS: {0}")]
     Metis(String),
 }
 
@@ -269,15 +269,22 @@ fn identical_column_groups(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Ve
     start
 }
 
-/// METIS nested dissection of the pattern, on its compressed graph; returns `(fwd, inv)`.
-pub(crate) fn nested_dissection(
+/// The graph METIS sees: one vertex per group of consecutive indices with identical
+/// columns (`start[g]..start[g + 1]`, weighted by its size), edges symmetrised, no self
+/// loops.
+pub(crate) struct QuotientGraph {
+    pub start: Vec<usize>,
+    pub xadj: Vec<metis_sys::idx_t>,
+    pub adjncy: Vec<metis_sys::idx_t>,
+    pub vwgt: Vec<metis_sys::idx_t>,
+}
+
+/// The [`QuotientGraph`] of a symmetric pattern (CSC, or CSR: the same arrays).
+pub(crate) fn quotient_graph(
     n: usize,
     col_ptr: &[usize],
     row_idx: &[usize],
-) -> Result<(Vec<usize>, Vec<usize>), AnalysisError> {
-    if n == 0 {
-        return Ok((Vec::new(), Vec::new()));
-    }
+) -> Result<QuotientGraph, AnalysisError> {
     let start = identical_column_groups(n, col_ptr, row_idx);
     let groups = start.len() - 1;
     let mut group_of = vec![0u32; n];
@@ -312,10 +319,35 @@ pub(crate) fn nested_dissection(
         xadj.push(metis_sys::idx_t::try_from(adjncy.len()).map_err(|_| too_big("edge count"))?);
     }
     drop(pairs);
-    let mut vwgt: Vec<metis_sys::idx_t> = (0..groups)
+    let vwgt: Vec<metis_sys::idx_t> = (0..groups)
         .map(|g| (start[g + 1] - start[g]) as metis_sys::idx_t)
         .collect();
-    let mut nvtxs = metis_sys::idx_t::try_from(groups).map_err(|_| too_big("vertex count"))?;
+    Ok(QuotientGraph {
+        start,
+        xadj,
+        adjncy,
+        vwgt,
+    })
+}
+
+/// METIS nested dissection of the pattern, on its compressed graph; returns `(fwd, inv)`.
+pub(crate) fn nested_dissection(
+    n: usize,
+    col_ptr: &[usize],
+    row_idx: &[usize],
+) -> Result<(Vec<usize>, Vec<usize>), AnalysisError> {
+    if n == 0 {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    let QuotientGraph {
+        start,
+        mut xadj,
+        mut adjncy,
+        mut vwgt,
+    } = quotient_graph(n, col_ptr, row_idx)?;
+    let groups = start.len() - 1;
+    let mut nvtxs = metis_sys::idx_t::try_from(groups)
+        .map_err(|_| AnalysisError::MetisIndexOverflow("vertex count"))?;
     let mut gperm: Vec<metis_sys::idx_t> = vec![0; groups];
     let mut giperm: Vec<metis_sys::idx_t> = vec![0; groups];
     if groups > 1 {

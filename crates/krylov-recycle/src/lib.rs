@@ -90,6 +90,7 @@
 
 pub mod adaptive;
 pub mod auto;
+pub mod dd;
 mod direct;
 pub mod error;
 pub mod girks;

@@ -135,6 +135,14 @@ impl JacobiPrecond {
     /// [`crate::SolveError::NotPositiveDefinite`] at the first diagonal entry `≤ 0`.
     pub fn new(a: &CsrMatrix) -> Result<Self, crate::SolveError> {
         let d = a.diagonal();
+        Self::from_diagonal(&d)
+    }
+
+    /// `M = diag(d)`.
+    ///
+    /// # Errors
+    /// [`crate::SolveError::NotPositiveDefinite`] at the first entry `≤ 0` (or NaN).
+    pub fn from_diagonal(d: &[f64]) -> Result<Self, crate::SolveError> {
         if let Some(p) = d.iter().position(|&x| !crate::kernels::positive(x)) {
             return Err(crate::SolveError::NotPositiveDefinite { pivot: p });
         }

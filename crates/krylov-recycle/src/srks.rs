@@ -49,11 +49,12 @@ use std::time::Instant;
 
 use crate::error::SolveError;
 use crate::kernels::Exec;
+use crate::op::LinOp;
 use crate::params::SolveInfo;
 use crate::pcg::{Hooks, Lanczos, ZCorrection, residual};
 use crate::ritz::{RitzSelection, select_ritz};
 use crate::strategy::{Context, Recycled, SequenceStrategy, System};
-use cholesky_updown::{CsrMatrix, SymBlock};
+use cholesky_updown::SymBlock;
 
 /// The augmented-CG projector state.
 #[derive(Debug, Clone, Default)]
@@ -140,14 +141,14 @@ impl Projector {
         self.usable = false;
     }
 
-    /// `CᵀK` and `CᵀKC` from `K` (`r` SpMVs and `r²` dots).
-    pub fn recompute(&mut self, exec: &Exec, k: &CsrMatrix) {
+    /// `CᵀK` and `CᵀKC` from the operator `K` (`r` products and `r²` dots).
+    pub fn recompute(&mut self, exec: &Exec, k: &dyn LinOp) {
         let (n, r) = (self.n, self.r);
         for j in 0..r {
-            exec.spmv(
-                k,
+            k.apply_exec(
                 &self.c[j * n..(j + 1) * n],
                 &mut self.ck[j * n..(j + 1) * n],
+                exec,
             );
         }
         for i in 0..r {
@@ -209,6 +210,51 @@ impl Projector {
             }
         }
         true
+    }
+
+    /// Applies a change of rank `q`, `K ← K + Wᵀ G W` with `W` given row-major `q × n`
+    /// and `G` symmetric `q × q`, to `CᵀK` and `CᵀKC`:
+    /// `CᵀK += (CᵀWᵀ) G W`, `CᵀKC += (CᵀWᵀ) G (CᵀWᵀ)ᵀ` (`O(r·q·n)`). For a change
+    /// spread over many dofs that is known in factored form, such as the change of a
+    /// Schur complement ([`crate::dd`]).
+    pub fn update_low_rank(&mut self, exec: &Exec, w: &[f64], g: &[f64]) {
+        let (n, r) = (self.n, self.r);
+        let q = w.len().checked_div(n).unwrap_or(0);
+        debug_assert_eq!(w.len(), q * n);
+        debug_assert_eq!(g.len(), q * q);
+        if q == 0 || r == 0 {
+            return;
+        }
+        // cw[i][a] = c_iᵀ w_a, then cwg = cw G.
+        let mut cw = vec![0.0; r * q];
+        for a in 0..q {
+            let wa = &w[a * n..(a + 1) * n];
+            for i in 0..r {
+                cw[i * q + a] = exec.dot(&self.c[i * n..(i + 1) * n], wa);
+            }
+        }
+        // −(cw G): `rows_sub` subtracts.
+        let mut neg_cwg = vec![0.0; r * q];
+        for i in 0..r {
+            for b in 0..q {
+                neg_cwg[i * q + b] = -(0..q).map(|a| cw[i * q + a] * g[a * q + b]).sum::<f64>();
+            }
+        }
+        for i in 0..r {
+            let coef = &neg_cwg[i * q..(i + 1) * q];
+            exec.rows_sub(w, coef, &mut self.ck[i * n..(i + 1) * n]);
+        }
+        for i in 0..r {
+            for j in 0..=i {
+                let s: f64 = -(0..q)
+                    .map(|b| neg_cwg[i * q + b] * cw[j * q + b])
+                    .sum::<f64>();
+                self.ckc[i * r + j] += s;
+                if j != i {
+                    self.ckc[j * r + i] += s;
+                }
+            }
+        }
     }
 
     /// Cholesky of `CᵀKC` after dropping K-dependent vectors; false when not numerically
@@ -576,6 +622,7 @@ pub(crate) fn dense_cholesky_solve(l: &[f64], r: usize, b: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cholesky_updown::CsrMatrix;
 
     /// 1D Laplacian plus identity: SPD, tridiagonal.
     fn laplacian(n: usize) -> CsrMatrix {

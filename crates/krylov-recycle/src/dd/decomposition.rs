@@ -1,0 +1,164 @@
+//! The split of the dofs into subdomain interiors and the interface between them.
+//!
+//! A partition of the rows (from METIS k-way, [`cholesky_updown::partition`]) becomes a
+//! vertex separator: of every coupled pair of dofs in different parts, the one in the
+//! higher-numbered part joins the interface `Γ`. No entry of `K` then couples the
+//! interiors of two parts, so `K_II` is block diagonal over the parts and the interface
+//! problem is the Schur complement `S = K_ΓΓ − Σ_s K_ΓI_s K_II_s⁻¹ K_I_sΓ`. An interface
+//! dof keeps its part, whose owner holds its row of `K_ΓΓ`.
+
+use cholesky_updown::CsrMatrix;
+use cholesky_updown::partition::partition_kway;
+
+use super::DdError;
+
+/// Where a dof lives in a [`Decomposition`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Place {
+    /// Row `index` of the interior of part `part`.
+    Interior { part: u32, index: u32 },
+    /// Entry `index` of the interface.
+    Interface { index: u32 },
+}
+
+/// Parts, interiors and interface of the dofs `0..n` of a symmetric matrix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decomposition {
+    /// Number of parts.
+    pub parts: usize,
+    /// Part of every dof.
+    pub part: Vec<u32>,
+    /// Place of every dof.
+    pub place: Vec<Place>,
+    /// Global dof of every interface entry, increasing.
+    pub interface: Vec<u32>,
+    /// Global dofs of every part's interior, increasing.
+    pub interiors: Vec<Vec<u32>>,
+}
+
+impl Decomposition {
+    /// The decomposition of the pattern of `k` into `parts` parts by METIS k-way.
+    ///
+    /// # Errors
+    /// [`DdError::Partition`] when METIS cannot make that many parts.
+    pub fn metis(k: &CsrMatrix, parts: usize) -> Result<Self, DdError> {
+        let part = partition_kway(k, parts).map_err(|e| DdError::Partition(e.to_string()))?;
+        Self::from_parts(k, parts, part)
+    }
+
+    /// The decomposition given the part of every dof: the interface is the vertex
+    /// separator described in the [module documentation](self).
+    ///
+    /// # Errors
+    /// [`DdError::Partition`] when `part` has the wrong length or a part `≥ parts`.
+    pub fn from_parts(k: &CsrMatrix, parts: usize, part: Vec<u32>) -> Result<Self, DdError> {
+        let n = k.nrows;
+        if part.len() != n || k.ncols != n {
+            return Err(DdError::Partition(format!(
+                "{} parts given for a {}×{} matrix",
+                part.len(),
+                k.nrows,
+                k.ncols
+            )));
+        }
+        if let Some(d) = part.iter().position(|&p| p as usize >= parts) {
+            return Err(DdError::Partition(format!(
+                "dof {d} is in part {} of {parts}",
+                part[d]
+            )));
+        }
+        let mut on_interface = vec![false; n];
+        for i in 0..n {
+            let (cols, _) = k.row(i);
+            for &j in cols {
+                if part[j as usize] > part[i] {
+                    on_interface[j as usize] = true;
+                }
+            }
+        }
+        let mut place = Vec::with_capacity(n);
+        let mut interface = Vec::new();
+        let mut interiors = vec![Vec::new(); parts];
+        for d in 0..n {
+            if on_interface[d] {
+                place.push(Place::Interface {
+                    index: interface.len() as u32,
+                });
+                interface.push(d as u32);
+            } else {
+                let p = part[d];
+                let list = &mut interiors[p as usize];
+                place.push(Place::Interior {
+                    part: p,
+                    index: list.len() as u32,
+                });
+                list.push(d as u32);
+            }
+        }
+        Ok(Self {
+            parts,
+            part,
+            place,
+            interface,
+            interiors,
+        })
+    }
+
+    /// Number of dofs.
+    pub fn n(&self) -> usize {
+        self.place.len()
+    }
+
+    /// Interface size.
+    pub fn n_interface(&self) -> usize {
+        self.interface.len()
+    }
+
+    /// The rank that holds part `p` when the parts are dealt out to `ranks` ranks in
+    /// contiguous blocks.
+    pub fn rank_of_part(&self, p: usize, ranks: usize) -> usize {
+        p * ranks / self.parts
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cholesky_updown::synthetic;
+
+    #[test]
+    fn the_interface_separates_the_interiors() {
+        let k = synthetic::spring_network_2d(20, 15, 2).matrix;
+        let d = Decomposition::metis(&k, 4).unwrap();
+        assert!(d.n_interface() > 0 && d.n_interface() < k.nrows / 4);
+        let sizes: usize = d.interiors.iter().map(Vec::len).sum();
+        assert_eq!(sizes + d.n_interface(), k.nrows);
+        for i in 0..k.nrows {
+            for &j in k.row(i).0 {
+                if let (Place::Interior { part: a, .. }, Place::Interior { part: b, .. }) =
+                    (d.place[i], d.place[j as usize])
+                {
+                    assert_eq!(a, b, "K couples the interiors of parts {a} and {b}");
+                }
+            }
+        }
+        for (p, list) in d.interiors.iter().enumerate() {
+            for (idx, &g) in list.iter().enumerate() {
+                assert_eq!(
+                    d.place[g as usize],
+                    Place::Interior {
+                        part: p as u32,
+                        index: idx as u32
+                    }
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_part_out_of_range_is_an_error() {
+        let k = synthetic::spring_network_2d(4, 3, 1).matrix;
+        let err = Decomposition::from_parts(&k, 2, vec![2; k.nrows]).unwrap_err();
+        assert!(err.to_string().contains("part 2 of 2"), "{err}");
+    }
+}
