@@ -1,7 +1,7 @@
 //! Project tasks: `cargo xtask <task>`.
 //!
 //! ```text
-//! cargo xtask deps                 install the system libraries a fresh machine lacks
+//! cargo xtask deps                 install the system libraries a fresh machine lacks (HDF5, OpenMPI)
 //! cargo xtask test                 deps, then the whole test suite (what CI runs)
 //! cargo xtask bench-p0 [options]   run P0 with the paper's solvers side by side
 //! cargo xtask bench-pa [options]   the same for PA
@@ -93,31 +93,52 @@ fn cargo() -> Command {
 }
 
 /// Installs the HDF5 development files (found by pkg-config) when missing.
+/// Installs what a fresh machine lacks: HDF5 (results), OpenMPI and libclang (the `mpi`
+/// feature's transport and its bindings).
 fn ensure_deps() -> Result<(), String> {
-    let have = |pkg: &str| {
+    let have_pkg = |pkg: &str| {
         Command::new("pkg-config")
             .args(["--exists", pkg])
             .status()
             .is_ok_and(|s| s.success())
     };
-    if have("hdf5") {
+    let have_mpi = || {
+        have_pkg("ompi")
+            && Command::new("mpirun")
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+    };
+    let mut packages = Vec::new();
+    if !have_pkg("hdf5") {
+        packages.extend(["libhdf5-dev", "pkg-config"]);
+    }
+    if !have_mpi() {
+        packages.extend([
+            "libopenmpi-dev",
+            "openmpi-bin",
+            "libclang-dev",
+            "pkg-config",
+        ]);
+    }
+    if packages.is_empty() {
         return Ok(());
     }
-    let packages = ["libhdf5-dev", "pkg-config"];
+    packages.dedup();
     let is_root = Command::new("id")
         .arg("-u")
         .output()
         .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
     let install = format!(
-        "apt-get update && apt-get install -y {}",
+        "apt-get update && apt-get install -y --no-install-recommends {}",
         packages.join(" ")
     );
     if !is_root {
         return Err(format!(
-            "HDF5 development files are missing; install them with:\n  sudo sh -c '{install}'"
+            "system libraries are missing; install them with:\n  sudo sh -c '{install}'"
         ));
     }
-    eprintln!("xtask: installing {} (HDF5 is missing)", packages.join(" "));
+    eprintln!("xtask: installing {}", packages.join(" "));
     let ok = Command::new("sh")
         .args([
             "-c",
@@ -125,8 +146,8 @@ fn ensure_deps() -> Result<(), String> {
         ])
         .status()
         .is_ok_and(|s| s.success());
-    if !ok || !have("hdf5") {
-        return Err(format!("`{install}` failed; HDF5 is still missing"));
+    if !ok || !have_pkg("hdf5") || !have_mpi() {
+        return Err(format!("`{install}` failed; a library is still missing"));
     }
     Ok(())
 }
@@ -146,6 +167,22 @@ fn run_tests(extra: &[String]) -> Result<(), String> {
         .map_err(|e| format!("cannot run cargo: {e}"))?;
     if !status.success() {
         return Err("doc tests failed".into());
+    }
+    // The decomposed solver across MPI ranks (mpirun -np 1, 2, 4; loopback only).
+    let status = cargo()
+        .args([
+            "test",
+            "-p",
+            "crack-driver",
+            "--features",
+            "mpi",
+            "--test",
+            "mpi",
+        ])
+        .status()
+        .map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !status.success() {
+        return Err("MPI tests failed".into());
     }
     Ok(())
 }

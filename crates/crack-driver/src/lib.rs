@@ -26,6 +26,8 @@ pub mod connectivity;
 pub mod error;
 pub mod facets;
 pub mod model;
+#[cfg(feature = "mpi")]
+pub mod mpi_exchange;
 pub mod plot;
 pub mod results;
 pub mod run;

@@ -43,6 +43,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use krylov_recycle::dd::{DdError, DdSolver, Decomposition};
 use krylov_recycle::mtx::{self, Format, MtxError, MtxErrorKind, Symmetry};
 use krylov_recycle::{
     CsrMatrix, FillOrdering, ParamError, Params, SequenceSolver, SolveError, SolveInfo, StopRule,
@@ -124,6 +125,11 @@ struct SolveArgs {
     /// dissection) or auto (the cheaper of the two).
     #[arg(long, default_value = "auto", value_parser = parse_ordering)]
     ordering: FillOrdering,
+    /// Solve by domain decomposition into this many parts (METIS k-way): CG on the
+    /// interface Schur complement, interior factors up/downdated by each change;
+    /// --solver is then the interface method (pcg, srks or srks-explicit). Needs dK files.
+    #[arg(long, value_name = "P")]
+    parts: Option<usize>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -200,6 +206,12 @@ enum CliError {
         k: usize,
         f: String,
         source: SolveError,
+    },
+    #[error("system {k} ({f}): {source}")]
+    Dd {
+        k: usize,
+        f: String,
+        source: DdError,
     },
 }
 
@@ -554,6 +566,62 @@ fn print_summary(json: bool, solver: Strategy, n: usize, reports: &[SystemReport
     }
 }
 
+/// The solver of a run: the sequence solver, or the decomposed one (built on `K⁰`).
+enum Engine {
+    Sequence(Box<SequenceSolver>),
+    Decomposed {
+        parts: usize,
+        params: Params,
+        solver: Option<Box<DdSolver>>,
+    },
+}
+
+impl Engine {
+    fn solve(
+        &mut self,
+        k: &CsrMatrix,
+        f: &[f64],
+        change: Option<&[SymBlock]>,
+        u: &mut [f64],
+    ) -> Result<SolveInfo, Failure> {
+        match self {
+            Self::Sequence(s) => s.solve(k, f, change, u).map_err(Failure::Solve),
+            Self::Decomposed {
+                parts,
+                params,
+                solver,
+            } => {
+                let dd = match solver {
+                    Some(dd) => {
+                        for b in change.unwrap_or_default() {
+                            dd.apply_change(b).map_err(Failure::Dd)?;
+                        }
+                        dd
+                    }
+                    None => {
+                        let d = Decomposition::metis(k, *parts).map_err(Failure::Dd)?;
+                        let dd =
+                            DdSolver::from_matrix(k, d, params.clone()).map_err(Failure::Dd)?;
+                        let st = dd.stats();
+                        eprintln!(
+                            "krylov-seq: {parts} parts, interface {} dofs, interiors {:?}, factor entries {:?}",
+                            st.interface, st.interior_dofs, st.factor_entries
+                        );
+                        solver.insert(Box::new(dd))
+                    }
+                };
+                dd.solve_global(f, u).map_err(Failure::Dd)
+            }
+        }
+    }
+}
+
+/// Why a solve failed, before the system's name is attached.
+enum Failure {
+    Solve(SolveError),
+    Dd(DdError),
+}
+
 fn solve(a: &SolveArgs) -> Result<(), CliError> {
     let dir = a.dir.as_deref().expect("clap enforces --dir");
     let solver_arg = a.solver.expect("clap enforces --solver");
@@ -564,14 +632,39 @@ fn solve(a: &SolveArgs) -> Result<(), CliError> {
         std::fs::create_dir_all(out)
             .map_err(|e| CliError::Msg(format!("{}: cannot create: {e}", out.display())))?;
     }
-    let explicit = matches!(
-        params.strategy,
-        Strategy::SrksExplicit | Strategy::DirectUpdate | Strategy::SrksAdaptive | Strategy::Auto
-    );
+    let explicit = a.parts.is_some()
+        || matches!(
+            params.strategy,
+            Strategy::SrksExplicit
+                | Strategy::DirectUpdate
+                | Strategy::SrksAdaptive
+                | Strategy::Auto
+        );
+    if let Some(parts) = a.parts {
+        if steps
+            .iter()
+            .any(|s| matches!(s.matrix, MatrixSource::Whole(_)))
+        {
+            return Err(CliError::Msg(format!(
+                "--parts needs the changes: {} holds whole matrices K_KKKK.mtx, not dK files",
+                dir.display()
+            )));
+        }
+        if parts == 0 {
+            return Err(CliError::Msg("--parts must be at least 1".into()));
+        }
+    }
     if !a.json {
         print_table_header(steps.len(), n, solver_arg, &params);
     }
-    let mut solver = SequenceSolver::new(params)?;
+    let mut engine = match a.parts {
+        Some(parts) => Engine::Decomposed {
+            parts,
+            params,
+            solver: None,
+        },
+        None => Engine::Sequence(Box::new(SequenceSolver::new(params)?)),
+    };
     let mut u = vec![0.0; n];
     let mut k_mat: Option<CsrMatrix> = None;
     let mut reports = Vec::with_capacity(steps.len());
@@ -582,12 +675,14 @@ fn solve(a: &SolveArgs) -> Result<(), CliError> {
         io_s += t_io.elapsed().as_secs_f64();
         let k = k_mat.as_ref().expect("matrix read above");
         let t = Instant::now();
-        let info = solver
+        let info = engine
             .solve(k, &f, change.as_deref(), &mut u)
-            .map_err(|source| CliError::Solve {
-                k: s.k,
-                f: s.f.display().to_string(),
-                source,
+            .map_err(|failure| {
+                let (k, f) = (s.k, s.f.display().to_string());
+                match failure {
+                    Failure::Solve(source) => CliError::Solve { k, f, source },
+                    Failure::Dd(source) => CliError::Dd { k, f, source },
+                }
             })?;
         let time_s = t.elapsed().as_secs_f64();
         if let Some(out) = &a.solutions {
