@@ -210,3 +210,37 @@ fn bad_input_is_a_clear_error() {
     let err = DdSolver::from_matrix(&k, d, gmres).unwrap_err().to_string();
     assert!(err.contains("pcg, srks or srks-explicit"), "{err}");
 }
+
+#[test]
+fn neumann_neumann_solves_the_same_systems_in_fewer_iterations() {
+    let net = synthetic::spring_network_2d(40, 30, 6);
+    let f: Vec<f64> = (0..net.matrix.nrows).map(|i| ((i * 5) % 7) as f64 - 3.0).collect();
+    let run = |neumann: bool| {
+        let mut k = net.matrix.clone();
+        let d = Decomposition::metis(&k, 4).unwrap();
+        let p = params(Strategy::SrksExplicit);
+        let mut dd = if neumann {
+            DdSolver::from_elements(&k, &net.elements, d, p).unwrap()
+        } else {
+            DdSolver::from_matrix(&k, d, p).unwrap()
+        };
+        let mut u = vec![0.0; k.nrows];
+        let mut iterations = Vec::new();
+        for step in 0..8 {
+            if step > 0 {
+                let removal = synthetic::removal(&net.elements[step * 331]);
+                synthetic::add_block(&mut k, &removal, 1.0);
+                dd.apply_change(&removal).unwrap();
+            }
+            let info = dd.solve_global(&f, &mut u).unwrap();
+            let diff = max_rel_diff(&u, &direct(&k, &f));
+            assert!(diff < 1e-7, "neumann {neumann} system {step}: diff {diff:e}");
+            iterations.push(info.iterations);
+        }
+        iterations
+    };
+    let (blocks, nn) = (run(false), run(true));
+    eprintln!("block Jacobi {blocks:?}, Neumann–Neumann {nn:?}");
+    let total = |v: &[usize]| v.iter().sum::<usize>();
+    assert!(2 * total(&nn) < total(&blocks), "{nn:?} against {blocks:?}");
+}

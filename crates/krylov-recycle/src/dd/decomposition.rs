@@ -34,6 +34,9 @@ pub struct Decomposition {
     pub interface: Vec<u32>,
     /// Global dofs of every part's interior, increasing.
     pub interiors: Vec<Vec<u32>>,
+    /// Group of every dof: runs of consecutive dofs with identical rows (the dofs of one
+    /// particle) share one.
+    pub group: Vec<u32>,
 }
 
 impl Decomposition {
@@ -66,6 +69,15 @@ impl Decomposition {
                 "dof {d} is in part {} of {parts}",
                 part[d]
             )));
+        }
+        let mut group = Vec::with_capacity(n);
+        for i in 0..n {
+            let same = i > 0 && k.row(i).0 == k.row(i - 1).0;
+            group.push(match group.last() {
+                Some(&g) if same => g,
+                Some(&g) => g + 1,
+                None => 0,
+            });
         }
         let mut on_interface = vec![false; n];
         for i in 0..n {
@@ -101,7 +113,48 @@ impl Decomposition {
             place,
             interface,
             interiors,
+            group,
         })
+    }
+
+    /// The part a change or element on `dofs` belongs to: that of its interior dofs or,
+    /// when all are on the interface, the lowest part among them.
+    ///
+    /// # Errors
+    /// [`DdError::ChangeAcrossParts`] when it touches the interiors of two parts,
+    /// [`DdError::Partition`] for an empty one or a dof out of range.
+    pub fn part_of(&self, dofs: &[u32]) -> Result<u32, DdError> {
+        let mut interior = None;
+        let mut lowest = u32::MAX;
+        for &x in dofs {
+            let place = self.place.get(x as usize).ok_or_else(|| {
+                DdError::Partition(format!("dof {x} is out of range (n = {})", self.n()))
+            })?;
+            match *place {
+                Place::Interior { part, .. } => match interior {
+                    Some(a) if a != part => return Err(DdError::ChangeAcrossParts(a, part)),
+                    _ => interior = Some(part),
+                },
+                Place::Interface { .. } => lowest = lowest.min(self.part[x as usize]),
+            }
+        }
+        match interior {
+            Some(p) => Ok(p),
+            None if lowest != u32::MAX => Ok(lowest),
+            None => Err(DdError::Partition("an element or change with no dofs".into())),
+        }
+    }
+
+    /// The largest number of dofs in one group (3 for a 2D beam lattice, 6 in 3D: also
+    /// the number of rigid-body modes).
+    pub fn dofs_per_group(&self) -> usize {
+        let mut best = 0;
+        let mut run = 0;
+        for (i, &g) in self.group.iter().enumerate() {
+            run = if i > 0 && self.group[i - 1] == g { run + 1 } else { 1 };
+            best = best.max(run);
+        }
+        best
     }
 
     /// Number of dofs.

@@ -67,6 +67,8 @@
 
 mod decomposition;
 mod exchange;
+mod neumann;
+mod precond;
 mod solver;
 mod subdomain;
 

@@ -10,14 +10,16 @@ use faer::{Mat, Side};
 use super::DdError;
 use super::decomposition::{Decomposition, Place};
 use super::exchange::{Exchange, SingleProcess, Traffic};
+use super::neumann::{Neumann, NeumannOp};
+use super::precond::BlockJacobi;
 use super::subdomain::Subdomain;
 use crate::error::SolveError;
 use crate::kernels::Exec;
-use crate::op::{JacobiPrecond, LinOp};
+use crate::op::{LinOp, Precond};
 use crate::params::{Params, SolveInfo, Strategy};
-use crate::pcg::{CgWorkspace, Hooks, Lanczos, cg_core};
+use crate::pcg::{CgWorkspace, Hooks, Lanczos, ZCorrection, cg_core};
 use crate::ritz::{RitzSelection, select_ritz};
-use crate::srks::Projector;
+use crate::srks::{Projector, ritz_rows};
 
 /// A vector of the decomposed problem as one rank holds it: the interiors of its parts
 /// (in the order of [`DdSolver::local_parts`]) and the whole interface.
@@ -39,6 +41,8 @@ pub struct DdStats {
     pub interior_dofs: Vec<usize>,
     /// Entries of each part's interior factor.
     pub factor_entries: Vec<usize>,
+    /// Entries of each local part's Neumann factor (none with block Jacobi).
+    pub neumann_entries: Vec<usize>,
     /// Interface size.
     pub interface: usize,
     /// Rows of `K_ΓΓ` held here.
@@ -97,6 +101,43 @@ impl LinOp for SchurOp<'_> {
     }
 }
 
+/// The preconditioner of the interface problem.
+#[derive(Debug)]
+enum Interface {
+    /// Block Jacobi on `K⁰_ΓΓ` (from the matrix alone).
+    Blocks(BlockJacobi),
+    /// Neumann–Neumann (from the elements of `K⁰`).
+    Neumann(Neumann),
+}
+
+/// An [`Interface`] preconditioner lent to one solve.
+enum InterfaceOp<'a> {
+    Blocks(&'a BlockJacobi),
+    Neumann(NeumannOp<'a>),
+}
+
+impl Precond for InterfaceOp<'_> {
+    fn apply(&self, r: &[f64], z: &mut [f64]) {
+        match self {
+            Self::Blocks(m) => m.apply(r, z),
+            Self::Neumann(m) => m.apply(r, z),
+        }
+    }
+}
+
+impl Interface {
+    fn op<'a>(&'a mut self, exchange: &'a dyn Exchange) -> InterfaceOp<'a> {
+        match self {
+            Self::Blocks(m) => InterfaceOp::Blocks(m),
+            Self::Neumann(n) => InterfaceOp::Neumann(NeumannOp {
+                parts: RefCell::new(&mut n.parts),
+                scale: &n.scale,
+                exchange,
+            }),
+        }
+    }
+}
+
 /// How the interface solves of a sequence recycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Recycle {
@@ -127,8 +168,10 @@ pub struct DdSolver {
     params: Params,
     recycle: Recycle,
     exec: Exec,
-    precond: JacobiPrecond,
+    precond: Interface,
     projector: Option<Projector>,
+    /// The coarse space of balancing Neumann–Neumann, until the first solve takes it.
+    coarse: Option<Projector>,
     ritz: Option<RitzSelection>,
     lanczos: Lanczos,
     /// Interface solution of the last solve.
@@ -158,12 +201,29 @@ impl DdSolver {
         decomposition: Decomposition,
         params: Params,
     ) -> Result<Self, DdError> {
-        Self::new(k, decomposition, Box::new(SingleProcess), params)
+        Self::new(k, decomposition, None, Box::new(SingleProcess), params)
+    }
+
+    /// One process holding every part of `k = Σ elements`, preconditioned by
+    /// Neumann–Neumann.
+    ///
+    /// # Errors
+    /// As [`DdSolver::new`].
+    pub fn from_elements(
+        k: &CsrMatrix,
+        elements: &[SymBlock],
+        decomposition: Decomposition,
+        params: Params,
+    ) -> Result<Self, DdError> {
+        Self::new(k, decomposition, Some(elements), Box::new(SingleProcess), params)
     }
 
     /// The solver of this rank of `exchange`: it holds the parts
     /// [`Decomposition::rank_of_part`] gives it, and reads from `k_rows` only their
     /// rows (interior rows and interface rows of its parts; other rows may be empty).
+    /// With `elements` (blocks summing to `K`; those of other ranks' parts are skipped)
+    /// the interface problem is preconditioned by Neumann–Neumann
+    /// (module `neumann`), without by block Jacobi on the particle blocks of `K_ΓΓ`.
     /// Every rank calls this with the same decomposition and parameters.
     ///
     /// # Errors
@@ -173,6 +233,7 @@ impl DdSolver {
     pub fn new(
         k_rows: &CsrMatrix,
         decomposition: Decomposition,
+        elements: Option<&[SymBlock]>,
         exchange: Box<dyn Exchange>,
         params: Params,
     ) -> Result<Self, DdError> {
@@ -242,12 +303,37 @@ impl DdSolver {
         }
         let kgg = CsrMatrix::from_triplets(owned.len(), n_gamma, &trip);
         let rows = InterfaceRows { owned, row_of, kgg };
-        let mut diag = vec![0.0; n_gamma];
-        for (r, &g) in rows.owned.iter().enumerate() {
-            diag[g as usize] = rows.kgg.get(r, g as usize).unwrap_or(0.0);
-        }
-        exchange.sum(&mut diag);
-        let precond = JacobiPrecond::from_diagonal(&diag)?;
+        let mut coarse = None;
+        let precond = match elements {
+            Some(elements) => {
+                let parts: Vec<u32> = subs.iter().map(|s| s.part).collect();
+                let mut nn = Neumann::new(
+                    &parts,
+                    &decomposition,
+                    elements,
+                    factor_params,
+                    exchange.as_ref(),
+                )?;
+                let modes = decomposition.dofs_per_group();
+                let z = nn.coarse_space(&parts, decomposition.parts, modes, exchange.as_ref());
+                let rows = z.len() / n_gamma.max(1);
+                coarse = Some(Projector::from_rows(n_gamma, z, vec![0.0; rows]));
+                Interface::Neumann(nn)
+            }
+            None => {
+                let groups: Vec<u32> = decomposition
+                    .interface
+                    .iter()
+                    .map(|&d| decomposition.group[d as usize])
+                    .collect();
+                Interface::Blocks(BlockJacobi::new(
+                    &rows.kgg,
+                    &rows.owned,
+                    &groups,
+                    exchange.as_ref(),
+                )?)
+            }
+        };
         Ok(Self {
             decomposition,
             local_of_part,
@@ -259,6 +345,7 @@ impl DdSolver {
             recycle,
             precond,
             projector: None,
+            coarse,
             ritz: None,
             lanczos: Lanczos::default(),
             x: vec![0.0; n_gamma],
@@ -289,6 +376,10 @@ impl DdSolver {
             parts: self.local_parts(),
             interior_dofs: self.subs.iter().map(Subdomain::n_interior).collect(),
             factor_entries: self.subs.iter().map(Subdomain::factor_entries).collect(),
+            neumann_entries: match &self.precond {
+                Interface::Neumann(n) => n.parts.iter().map(|l| l.factor_entries()).collect(),
+                Interface::Blocks(_) => Vec::new(),
+            },
             interface: self.x.len(),
             interface_rows: self.rows.owned.len(),
             applications: self.applications.get(),
@@ -500,58 +591,72 @@ impl DdSolver {
             applications: &self.applications,
         };
         let (exec, params) = (&self.exec, &self.params);
+        let precond = self.precond.op(self.exchange.as_ref());
         let setup = Instant::now();
-        match self.projector.as_mut() {
-            None if self.recycle != Recycle::None => {
+        if self.projector.is_none() {
+            // The first system: CG deflated by the coarse space (when there is one),
+            // recording the Lanczos data whose Ritz vectors join it.
+            let mut proj = self.coarse.take();
+            if let Some(p) = proj.as_mut() {
+                p.recompute(exec, &op);
+                p.factor();
+                let g = &mut self.ws.t;
+                op.apply(&self.x, g);
+                for (gi, bi) in g.iter_mut().zip(&self.b) {
+                    *gi = bi - *gi;
+                }
+                let g = g.clone();
+                p.coarse(exec, &g, &mut self.x);
+            }
+            let record = self.recycle != Recycle::None;
+            if record {
                 self.lanczos.clear(n);
                 let limit = (params.lanczos_memory_mib << 20) / (8 * n);
                 self.lanczos.v_limit = Some(limit.max(1));
-                let hooks = Hooks {
-                    lanczos: Some(&mut self.lanczos),
-                    ..Default::default()
-                };
-                cg_core(
-                    exec,
-                    &op,
-                    &self.precond,
-                    &self.b,
-                    &mut self.x,
-                    &mut self.ws,
-                    tol_abs,
-                    params.max_iter,
-                    hooks,
-                    info,
-                )?;
+            }
+            info.setup_s += setup.elapsed().as_secs_f64();
+            let hooks = Hooks {
+                lanczos: record.then_some(&mut self.lanczos),
+                correction: proj.as_mut().map(|p| p as &mut dyn ZCorrection),
+                ..Default::default()
+            };
+            cg_core(
+                exec, &op, &precond, &self.b, &mut self.x, &mut self.ws, tol_abs,
+                params.max_iter, hooks, info,
+            )?;
+            if record {
                 let t = Instant::now();
                 let lz = &self.lanczos;
                 let steps = lz.recorded().min(lz.alpha.len());
-                let sel = select_ritz(
-                    &lz.alpha[..steps],
-                    &lz.beta,
-                    params.delta,
-                    params.max_recycled,
-                );
-                let mut proj = Projector::from_ritz(lz, &sel);
-                proj.recompute(exec, &op);
-                proj.factor();
+                let sel = select_ritz(&lz.alpha[..steps], &lz.beta, params.delta, params.max_recycled);
+                let rows = ritz_rows(lz, &sel);
+                let proj = match proj.as_mut() {
+                    Some(p) => {
+                        let mut ck = vec![0.0; rows.len()];
+                        for (c, kc) in rows.chunks(n).zip(ck.chunks_mut(n)) {
+                            op.apply(c, kc);
+                        }
+                        p.append(exec, &rows, &ck, &sel.values);
+                        proj.take().expect("matched above")
+                    }
+                    None => {
+                        let mut p = Projector::from_rows(n, rows, sel.values.clone());
+                        p.recompute(exec, &op);
+                        p
+                    }
+                };
                 self.projector = Some(proj);
+                self.projector.as_mut().expect("set above").factor();
                 self.ritz = Some(sel);
                 self.lanczos = Lanczos::default();
                 info.setup_s += t.elapsed().as_secs_f64();
-                Ok(())
+            } else {
+                self.projector = proj;
             }
-            None => cg_core(
-                exec,
-                &op,
-                &self.precond,
-                &self.b,
-                &mut self.x,
-                &mut self.ws,
-                tol_abs,
-                params.max_iter,
-                Hooks::default(),
-                info,
-            ),
+            return Ok(());
+        }
+        match self.projector.as_mut() {
+            None => unreachable!("the first system sets the projector"),
             Some(proj) => {
                 let refresh = params
                     .srks_refresh_every
@@ -582,7 +687,7 @@ impl DdSolver {
                 cg_core(
                     exec,
                     &op,
-                    &self.precond,
+                    &precond,
                     &self.b,
                     &mut self.x,
                     &mut self.ws,
@@ -649,7 +754,7 @@ impl DdSolver {
         }
         let n_gamma = self.x.len();
         let track =
-            self.recycle == Recycle::Explicit && self.projector.as_ref().is_some_and(|p| p.valid);
+            self.recycle != Recycle::Recompute && self.projector.as_ref().is_some_and(|p| p.valid);
         let (vecs, lambda) = if track {
             eigen_terms(&change.block, m)
         } else {
