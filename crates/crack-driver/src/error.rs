@@ -80,6 +80,14 @@ pub enum DriverError {
         /// The solver's error.
         source: SolveError,
     },
+    /// The decomposed solver failed (`dd`).
+    #[error("{context}: {source}")]
+    Decomposed {
+        /// What was being solved, e.g. `solving system 12`.
+        context: String,
+        /// The decomposed solver's error.
+        source: krylov_recycle::dd::DdError,
+    },
     /// A factor did not fit in the memory this process may use.
     #[error(
         "{context}: {source}; the process may not use that much memory (RLIMIT_AS, the \
@@ -137,6 +145,13 @@ pub enum DriverError {
 impl DriverError {
     /// A [`DriverError::Solver`] with its context ([`DriverError::OutOfMemory`] when a
     /// factor could not be allocated).
+    pub(crate) fn decomposed(
+        context: impl Into<String>,
+    ) -> impl FnOnce(krylov_recycle::dd::DdError) -> Self {
+        let context = context.into();
+        move |source| Self::Decomposed { context, source }
+    }
+
     pub(crate) fn solver(context: impl Into<String>) -> impl FnOnce(SolveError) -> Self {
         let context = context.into();
         move |source| match source {

@@ -128,9 +128,12 @@ struct RunArgs {
     #[command(flatten)]
     problem: ProblemArgs,
     /// pcg, pcg-reortho, girks, srks, srks-explicit, direct, direct-update,
-    /// srks-adaptive or auto.
+    /// srks-adaptive, auto, or dd (domain decomposition into --parts parts).
     #[arg(long, default_value = "srks-explicit")]
     solver: String,
+    /// Parts of the domain decomposition of `--solver dd` (METIS k-way).
+    #[arg(long, default_value_t = 2)]
+    parts: usize,
     /// elastic-prediction or monotonic.
     #[arg(long)]
     algorithm: Option<String>,
@@ -399,6 +402,12 @@ fn run_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
 /// The run options of `crack run`: solver, ordering, output (or the resumed file).
 fn run_options(args: RunArgs) -> anyhow::Result<RunOptions> {
     let solver: SolverChoice = args.solver.parse()?;
+    if solver.decomposed && args.parts == 0 {
+        anyhow::bail!("--parts must be at least 1");
+    }
+    if solver.decomposed && args.certify {
+        anyhow::bail!("--certify needs one of the sequence solvers, not dd");
+    }
     let ordering = krylov_recycle::FillOrdering::parse(&args.ordering).with_context(|| {
         format!(
             "unknown ordering `{}` (expected amd, nd or auto)",
@@ -418,6 +427,7 @@ fn run_options(args: RunArgs) -> anyhow::Result<RunOptions> {
     let (json, quiet) = (args.json, args.quiet);
     Ok(RunOptions {
         solver,
+        parts: args.parts,
         xi: args.xi,
         delta: args.delta,
         tol: args.tol,

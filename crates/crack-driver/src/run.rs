@@ -30,6 +30,7 @@
 //! for discrete element method applied to brittle crack problems", European Journal of
 //! Computational Mechanics 18 (2009) 647–667, section 2.2.
 
+mod engine;
 mod output;
 mod simulation;
 mod state;
@@ -51,16 +52,30 @@ use crate::model::Problem;
 /// `docs/results.md`'s Table 2.
 pub const DEFAULT_XI: f64 = 1e-3;
 
-/// The solver of a run.
+/// The solver of a run: a strategy of the sequence solver, or (`dd`) the decomposed
+/// solver on [`RunOptions::parts`] parts with SRKS-explicit on the interface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SolverChoice(pub Strategy);
+pub struct SolverChoice {
+    /// The strategy (for `dd`: of the interface problem).
+    pub strategy: Strategy,
+    /// Domain decomposition ([`krylov_recycle::dd`]).
+    pub decomposed: bool,
+}
 
 impl SolverChoice {
     pub const NAMES: &'static str = "pcg, pcg-reortho, girks, srks, srks-explicit, direct, \
-                                     direct-update, srks-adaptive, auto";
+                                     direct-update, srks-adaptive, auto, dd";
+
+    /// A strategy of the sequence solver.
+    pub fn sequence(strategy: Strategy) -> Self {
+        Self {
+            strategy,
+            decomposed: false,
+        }
+    }
 
     pub fn name(&self) -> &'static str {
-        self.0.name()
+        if self.decomposed { "dd" } else { self.strategy.name() }
     }
 }
 
@@ -68,8 +83,14 @@ impl FromStr for SolverChoice {
     type Err = DriverError;
 
     fn from_str(s: &str) -> Result<Self, DriverError> {
+        if s == "dd" {
+            return Ok(Self {
+                strategy: Strategy::SrksExplicit,
+                decomposed: true,
+            });
+        }
         match Strategy::from_name(s) {
-            Some(strategy) => Ok(Self(strategy)),
+            Some(strategy) => Ok(Self::sequence(strategy)),
             None => Err(DriverError::UnknownSolver { name: s.into() }),
         }
     }
@@ -101,6 +122,8 @@ pub struct RunOptions {
     pub certify_load_tol: f64,
     /// Fill-reducing ordering of the updatable Cholesky factor (`direct-update`, `auto`).
     pub ordering: FillOrdering,
+    /// Parts of the decomposition (`dd`).
+    pub parts: usize,
 }
 
 impl RunOptions {
@@ -122,12 +145,13 @@ impl RunOptions {
             certify: false,
             certify_load_tol: crate::certify::DEFAULT_LOAD_TOLERANCE,
             ordering: FillOrdering::Auto,
+            parts: 2,
         }
     }
 
     fn params(&self) -> Params {
         let mut p = Params {
-            strategy: self.solver.0,
+            strategy: self.solver.strategy,
             threads: self.threads.max(1),
             ordering: self.ordering,
             ..Params::default()

@@ -59,7 +59,7 @@ pub(super) fn final_state(state: &State, u_full: &[f64], status: &RunStatus) -> 
 /// The root attributes of a new result file.
 pub(super) fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
     let params = options.params();
-    RunMeta {
+    let mut meta = RunMeta {
         problem: problem.config.problem.name.clone(),
         solver: options.solver.name().into(),
         seed: problem.config.problem.seed,
@@ -79,7 +79,12 @@ pub(super) fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
                 options.certify_load_tol.to_string(),
             ),
         ],
+    };
+    if options.solver.decomposed {
+        meta.extra.push(("parts".into(), options.parts.to_string()));
+        meta.extra.push(("interface".into(), params.strategy.name().into()));
     }
+    meta
 }
 
 /// The `/mesh` group of a new result file.

@@ -19,9 +19,10 @@ use std::time::Instant;
 
 use indicatif::ProgressBar;
 use krylov_recycle::{
-    Certificate, FillOrdering, Params, SequenceSolver, SolveInfo, Strategy, auto::Decision,
+    Certificate, FillOrdering, Params, SolveInfo, Strategy, auto::Decision,
 };
 
+use super::engine::Engine;
 use super::output::{
     check_writable, dump_system, final_state, mesh_data, peak_rss_mib, run_meta, start_dump,
 };
@@ -39,6 +40,8 @@ pub(super) struct Setup {
     params: Params,
     /// The solver as named by the user (`auto` stays `auto`).
     solver_name: String,
+    /// Parts of the decomposition (`dd`); `None` for the sequence solver.
+    parts: Option<usize>,
     /// The open result file of a resumed run.
     writer: Option<ResultWriter>,
     /// The steps stored by an earlier invocation (empty for a new run).
@@ -67,6 +70,7 @@ impl Setup {
                 config: config.clone(),
                 params: options.params(),
                 solver_name: options.solver.name().to_string(),
+                parts: options.solver.decomposed.then_some(options.parts),
                 writer: None,
                 done_steps: Vec::new(),
             }
@@ -122,10 +126,22 @@ impl Setup {
         }
         let meta = &resumed.meta;
         let extra = |key: &str| meta.extra.iter().find(|(k, _)| k == key).map(|(_, v)| v);
-        let name = extra("auto_strategy").unwrap_or(&meta.solver);
+        let decomposed = meta.solver == "dd";
+        let name = match decomposed {
+            true => extra("interface").map_or("srks-explicit", |s| s.as_str()),
+            false => extra("auto_strategy").unwrap_or(&meta.solver),
+        };
         let mut params = options.params();
         params.strategy = Strategy::from_name(name)
             .ok_or_else(|| stored_run(format!("unknown stored solver `{name}`")))?;
+        let parts = match decomposed {
+            true => Some(
+                extra("parts")
+                    .and_then(|p| p.parse().ok())
+                    .ok_or_else(|| stored_run("a dd run without its part count".into()))?,
+            ),
+            false => None,
+        };
         params.xi = meta.xi;
         params.delta = meta.delta;
         if let Some(t) = extra("tol").and_then(|t| t.parse().ok()) {
@@ -138,6 +154,7 @@ impl Setup {
             config,
             params,
             solver_name: meta.solver.clone(),
+            parts,
             writer: Some(writer),
             done_steps: resumed.steps,
         })))
@@ -190,7 +207,7 @@ pub(super) struct Simulation<'a> {
     config: RunConfig,
     problem: Problem,
     state: State,
-    solver: SequenceSolver,
+    solver: Engine,
     writer: ResultWriter,
     solver_name: String,
     strategy_used: Strategy,
@@ -232,6 +249,7 @@ impl<'a> Simulation<'a> {
             config,
             mut params,
             solver_name,
+            parts,
             writer,
             done_steps,
         } = setup;
@@ -268,7 +286,7 @@ impl<'a> Simulation<'a> {
         let certifier = options
             .certify
             .then(|| Certifier::new(&problem, options.certify_load_tol));
-        let mut solver = SequenceSolver::new(params)?;
+        let mut solver = Engine::new(params, parts, &problem)?;
         if let Some(a) = auto_analysis {
             solver.reuse_analysis(a);
         }
@@ -322,18 +340,14 @@ impl<'a> Simulation<'a> {
         let f = self.problem.load(&state.intact);
         let info = self
             .solver
-            .solve(&state.k, &f, None, &mut self.u)
-            .map_err(DriverError::solver("solving system 0"))?;
+            .solve(&state.k, &f, None, &mut self.u, "solving system 0")?;
         self.totals.add(&info, true);
         // The counts are those of the whole file: the stored solves, not the replay's.
         self.totals.iterations = done.iter().map(|s| u64::from(s.iterations)).sum();
         self.totals.solve_s = self.stored_solve_s;
         self.totals.first_iterations = u64::from(done[0].iterations);
         self.totals.max_rel_residual = done.iter().fold(0.0, |m, s| m.max(s.rel_residual));
-        let iterative = !matches!(
-            self.solver.active_strategy(),
-            Strategy::Direct | Strategy::DirectUpdate
-        );
+        let iterative = self.solver.renews_after_rebuild();
         for (k, s) in done.iter().enumerate() {
             let fragments = state.fragments.len();
             if let Err(reason) = state.break_bond(&self.problem, s.broken_bond as usize, k) {
@@ -349,9 +363,8 @@ impl<'a> Simulation<'a> {
                     // harvests the new Ritz vectors: solve it again, as the run did.
                     state.ensure_load(&self.problem);
                     let f = state.load.as_deref().expect("filled above");
-                    self.solver
-                        .solve(&state.k, f, None, &mut self.u)
-                        .map_err(DriverError::solver(format!("replaying system {}", k + 1)))?;
+                    let context = format!("replaying system {}", k + 1);
+                    self.solver.solve(&state.k, f, None, &mut self.u, context)?;
                     state.pending.clear();
                 }
             }
@@ -427,12 +440,15 @@ impl<'a> Simulation<'a> {
                 c.refresh(&self.problem, &state.k);
                 let (problem, intact) = (&self.problem, &state.intact);
                 let mut accept = |cert: &Certificate<'_>| c.accepts(problem, intact, cert);
+                let context = format!("solving system {steps}");
                 self.solver
-                    .solve_certified(&state.k, f, change, &mut self.u, &mut accept)
+                    .solve_certified(&state.k, f, change, &mut self.u, &mut accept, context)
             }
-            None => self.solver.solve(&state.k, f, change, &mut self.u),
-        }
-        .map_err(DriverError::solver(format!("solving system {steps}")))?;
+            None => {
+                let context = format!("solving system {steps}");
+                self.solver.solve(&state.k, f, change, &mut self.u, context)
+            }
+        }?;
         self.certified_steps += usize::from(info.stopped_early);
         state.pending.clear();
         self.totals
@@ -637,16 +653,9 @@ fn choose_auto(state: &State, params: &mut Params, extra: &mut Vec<(String, Stri
 /// vectors from the next solve. Called at the same point of the sequence by a run and by
 /// its resumption, which also solves that next system again, so both build the same
 /// factor and the same recycled space.
-fn rebuild_preconditioner(
-    solver: &mut SequenceSolver,
-    state: &State,
-    step: usize,
-) -> Result<(), DriverError> {
-    solver
-        .rebuild_preconditioner(&state.k)
-        .map_err(DriverError::solver(format!(
-            "rebuilding the preconditioner after the fragment of step {step}"
-        )))?;
+fn rebuild_preconditioner(solver: &mut Engine, state: &State, step: usize) -> Result<(), DriverError> {
+    let context = format!("rebuilding the preconditioner after the fragment of step {step}");
+    solver.rebuild_preconditioner(&state.k, context)?;
     tracing::debug!(step, "preconditioner rebuilt after a fragment");
     Ok(())
 }
