@@ -75,7 +75,11 @@ impl SolverChoice {
     }
 
     pub fn name(&self) -> &'static str {
-        if self.decomposed { "dd" } else { self.strategy.name() }
+        if self.decomposed {
+            "dd"
+        } else {
+            self.strategy.name()
+        }
     }
 }
 

@@ -775,3 +775,69 @@ fn direct_update_follows_direct_to_failure_in_3d() {
             .all(|(x, y)| x.to_bits() == y.to_bits())
     );
 }
+
+/// The decomposed solver (`dd`) follows `direct` in 2D (with a pinned fragment) and in
+/// 3D to failure, with bitwise the same results for 1 and 2 threads, and a dd run
+/// resumed half-way ends as the uninterrupted one. Near failure the force is a small
+/// fraction of its peak and its relative error grows: at the default tolerance 1e-8 a
+/// late force of PB 8³ was off by 1.09e-6, at 1e-9 one of PB 6³ by 9.2e-7; the runs use
+/// 1e-10 (1.1e-7 on PB 6³).
+#[test]
+fn dd_follows_direct_in_2d_and_3d() {
+    let mut pb = RunConfig::builtin("pb").unwrap();
+    pb.scale_cells(&[6, 6, 6]).unwrap();
+    pb.loading.max_steps = 100_000;
+    for (name, config, parts) in [("pa-fragment", small_pa_with_fragment(), 3), ("pb6", pb, 4)] {
+        let reference = tmp(&format!("dd-{name}-direct.h5"));
+        run_with(&config, "direct", &reference);
+        let (_, _, ref_steps, ref_final) = read_results(&reference).unwrap();
+        let mut runs = Vec::new();
+        for threads in [1, 2] {
+            let out = tmp(&format!("dd-{name}-{threads}.h5"));
+            let mut options = RunOptions::new("dd".parse().unwrap(), out.clone());
+            options.parts = parts;
+            options.threads = threads;
+            options.tol = Some(1e-10);
+            let summary = run(&config, &options).unwrap();
+            assert!(summary.max_rel_residual <= 1e-8, "{name}: {summary:?}");
+            let (meta, _, steps, fin) = read_results(&out).unwrap();
+            assert_eq!(meta.solver, "dd");
+            assert_eq!(
+                bonds(&steps),
+                bonds(&ref_steps),
+                "{name}, {threads} threads"
+            );
+            assert_eq!(fin.fragments, ref_final.fragments, "{name}");
+            for (i, (s, r)) in steps.iter().zip(&ref_steps).enumerate() {
+                let rel = (s.force - r.force).abs() / r.force.abs().max(f64::MIN_POSITIVE);
+                assert!(rel <= 1e-6, "{name}, system {i}: force off by {rel:e}");
+            }
+            runs.push(steps);
+        }
+        for (a, b) in runs[0].iter().zip(&runs[1]) {
+            assert_eq!(a.force.to_bits(), b.force.to_bits(), "{name}");
+            assert_eq!(a.iterations, b.iterations, "{name}");
+        }
+        // Stop half-way, resume: the same bonds and forces as the whole run.
+        let half = ref_steps.len() / 2;
+        let cut = tmp(&format!("dd-{name}-resumed.h5"));
+        let mut short = config.clone();
+        short.loading.max_steps = half;
+        let mut options = RunOptions::new("dd".parse().unwrap(), cut.clone());
+        options.parts = parts;
+        options.tol = Some(1e-10);
+        run(&short, &options).unwrap();
+        options.resume = true;
+        options.max_steps_override = Some(config.loading.max_steps);
+        run(&config, &options).unwrap();
+        let (_, _, resumed, _) = read_results(&cut).unwrap();
+        assert_eq!(bonds(&resumed), bonds(&ref_steps), "{name} resumed");
+        for (i, (s, r)) in resumed.iter().zip(&runs[0]).enumerate() {
+            let rel = (s.force - r.force).abs() / r.force.abs().max(f64::MIN_POSITIVE);
+            assert!(
+                rel <= 1e-6,
+                "{name} resumed, system {i}: force off by {rel:e}"
+            );
+        }
+    }
+}

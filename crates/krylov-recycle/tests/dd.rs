@@ -214,7 +214,9 @@ fn bad_input_is_a_clear_error() {
 #[test]
 fn neumann_neumann_solves_the_same_systems_in_fewer_iterations() {
     let net = synthetic::spring_network_2d(40, 30, 6);
-    let f: Vec<f64> = (0..net.matrix.nrows).map(|i| ((i * 5) % 7) as f64 - 3.0).collect();
+    let f: Vec<f64> = (0..net.matrix.nrows)
+        .map(|i| ((i * 5) % 7) as f64 - 3.0)
+        .collect();
     let run = |neumann: bool| {
         let mut k = net.matrix.clone();
         let d = Decomposition::metis(&k, 4).unwrap();
@@ -234,7 +236,10 @@ fn neumann_neumann_solves_the_same_systems_in_fewer_iterations() {
             }
             let info = dd.solve_global(&f, &mut u).unwrap();
             let diff = max_rel_diff(&u, &direct(&k, &f));
-            assert!(diff < 1e-7, "neumann {neumann} system {step}: diff {diff:e}");
+            assert!(
+                diff < 1e-7,
+                "neumann {neumann} system {step}: diff {diff:e}"
+            );
             iterations.push(info.iterations);
         }
         iterations

@@ -571,7 +571,7 @@ enum Engine {
     Sequence(Box<SequenceSolver>),
     Decomposed {
         parts: usize,
-        params: Params,
+        params: Box<Params>,
         solver: Option<Box<DdSolver>>,
     },
 }
@@ -593,9 +593,8 @@ impl Engine {
             } => {
                 let dd = match solver {
                     Some(dd) => {
-                        for b in change.unwrap_or_default() {
-                            dd.apply_change(b).map_err(Failure::Dd)?;
-                        }
+                        dd.apply_changes(change.unwrap_or_default())
+                            .map_err(Failure::Dd)?;
                         dd
                     }
                     None => {
@@ -660,7 +659,7 @@ fn solve(a: &SolveArgs) -> Result<(), CliError> {
     let mut engine = match a.parts {
         Some(parts) => Engine::Decomposed {
             parts,
-            params,
+            params: Box::new(params),
             solver: None,
         },
         None => Engine::Sequence(Box::new(SequenceSolver::new(params)?)),

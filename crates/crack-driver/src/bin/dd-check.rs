@@ -1,7 +1,8 @@
 //! `dd-check`: the decomposed solver across MPI ranks, checked against a direct solve.
 //!
 //! Every rank builds the same seeded spring network ([`synthetic::spring_network_2d`])
-//! and its METIS decomposition, keeps only the rows of its own parts, and solves a
+//! and its METIS decomposition, keeps only the rows of its own parts (and uses only the
+//! elements of its parts, for Neumann–Neumann), and solves a
 //! sequence of systems, one element removed before each. Rank 0 compares every solution
 //! with a direct solve of the assembled matrix and prints one JSON line per system
 //! (iterations, relative residual, relative difference, a hash of the solution's bits),
@@ -117,7 +118,7 @@ fn run(cli: &Cli, exchange: MpiExchange) -> Result<bool, Failure> {
     // The solver owns the exchange; a second one on a duplicate communicator carries
     // the checks' gathers and the abort.
     let check = MpiExchange::new(mpi::topology::SimpleCommunicator::world().duplicate());
-    let mut dd = match DdSolver::new(&rows, d, Box::new(exchange), params) {
+    let mut dd = match DdSolver::new(&rows, d, Some(&net.elements), Box::new(exchange), params) {
         Ok(dd) => dd,
         Err(e) => return Err((check, e.to_string())),
     };

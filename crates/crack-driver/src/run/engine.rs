@@ -4,7 +4,9 @@
 
 use krylov_recycle::cholesky_updown::ordering::Analysis;
 use krylov_recycle::dd::{DdSolver, Decomposition};
-use krylov_recycle::{Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock};
+use krylov_recycle::{
+    Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
+};
 
 use crate::error::DriverError;
 use crate::model::Problem;
@@ -27,7 +29,11 @@ pub(super) struct Decomposed {
 impl Engine {
     /// The sequence solver with `params`, or with `parts` the decomposed one whose
     /// interface method is `params.strategy`.
-    pub fn new(params: Params, parts: Option<usize>, problem: &Problem) -> Result<Self, DriverError> {
+    pub fn new(
+        params: Params,
+        parts: Option<usize>,
+        problem: &Problem,
+    ) -> Result<Self, DriverError> {
         match parts {
             None => Ok(Self::Sequence(Box::new(SequenceSolver::new(params)?))),
             Some(parts) => {
@@ -60,8 +66,12 @@ impl Engine {
         context: impl Into<String>,
     ) -> Result<SolveInfo, DriverError> {
         match self {
-            Self::Sequence(s) => s.solve(k, f, change, u).map_err(DriverError::solver(context)),
-            Self::Decomposed(d) => d.solve(k, f, change, u).map_err(DriverError::decomposed(context)),
+            Self::Sequence(s) => s
+                .solve(k, f, change, u)
+                .map_err(DriverError::solver(context)),
+            Self::Decomposed(d) => d
+                .solve(k, f, change, u)
+                .map_err(DriverError::decomposed(context)),
         }
     }
 
@@ -89,9 +99,15 @@ impl Engine {
     /// After a fragment is pinned: the sequence solver rebuilds its preconditioner; the
     /// decomposed one keeps its Neumann–Neumann of `K⁰` and its recycled space, which
     /// follow the pins as explicit changes.
-    pub fn rebuild_preconditioner(&mut self, k: &CsrMatrix, context: String) -> Result<(), DriverError> {
+    pub fn rebuild_preconditioner(
+        &mut self,
+        k: &CsrMatrix,
+        context: String,
+    ) -> Result<(), DriverError> {
         match self {
-            Self::Sequence(s) => s.rebuild_preconditioner(k).map_err(DriverError::solver(context)),
+            Self::Sequence(s) => s
+                .rebuild_preconditioner(k)
+                .map_err(DriverError::solver(context)),
             Self::Decomposed(_) => Ok(()),
         }
     }
@@ -100,7 +116,10 @@ impl Engine {
     /// system after a rebuild is then solved again on resumption).
     pub fn renews_after_rebuild(&self) -> bool {
         match self {
-            Self::Sequence(s) => !matches!(s.active_strategy(), Strategy::Direct | Strategy::DirectUpdate),
+            Self::Sequence(s) => !matches!(
+                s.active_strategy(),
+                Strategy::Direct | Strategy::DirectUpdate
+            ),
             Self::Decomposed(_) => false,
         }
     }
@@ -123,9 +142,7 @@ impl Decomposed {
     ) -> Result<SolveInfo, krylov_recycle::dd::DdError> {
         let dd = match self.solver.as_mut() {
             Some(dd) => {
-                for b in change.unwrap_or_default() {
-                    dd.apply_change(b)?;
-                }
+                dd.apply_changes(change.unwrap_or_default())?;
                 dd
             }
             None => {

@@ -82,7 +82,8 @@ pub(super) fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
     };
     if options.solver.decomposed {
         meta.extra.push(("parts".into(), options.parts.to_string()));
-        meta.extra.push(("interface".into(), params.strategy.name().into()));
+        meta.extra
+            .push(("interface".into(), params.strategy.name().into()));
     }
     meta
 }

@@ -18,9 +18,7 @@
 use std::time::Instant;
 
 use indicatif::ProgressBar;
-use krylov_recycle::{
-    Certificate, FillOrdering, Params, SolveInfo, Strategy, auto::Decision,
-};
+use krylov_recycle::{Certificate, FillOrdering, Params, SolveInfo, Strategy, auto::Decision};
 
 use super::engine::Engine;
 use super::output::{
@@ -653,7 +651,11 @@ fn choose_auto(state: &State, params: &mut Params, extra: &mut Vec<(String, Stri
 /// vectors from the next solve. Called at the same point of the sequence by a run and by
 /// its resumption, which also solves that next system again, so both build the same
 /// factor and the same recycled space.
-fn rebuild_preconditioner(solver: &mut Engine, state: &State, step: usize) -> Result<(), DriverError> {
+fn rebuild_preconditioner(
+    solver: &mut Engine,
+    state: &State,
+    step: usize,
+) -> Result<(), DriverError> {
     let context = format!("rebuilding the preconditioner after the fragment of step {step}");
     solver.rebuild_preconditioner(&state.k, context)?;
     tracing::debug!(step, "preconditioner rebuilt after a fragment");

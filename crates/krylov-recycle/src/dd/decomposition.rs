@@ -141,7 +141,9 @@ impl Decomposition {
         match interior {
             Some(p) => Ok(p),
             None if lowest != u32::MAX => Ok(lowest),
-            None => Err(DdError::Partition("an element or change with no dofs".into())),
+            None => Err(DdError::Partition(
+                "an element or change with no dofs".into(),
+            )),
         }
     }
 
@@ -151,7 +153,11 @@ impl Decomposition {
         let mut best = 0;
         let mut run = 0;
         for (i, &g) in self.group.iter().enumerate() {
-            run = if i > 0 && self.group[i - 1] == g { run + 1 } else { 1 };
+            run = if i > 0 && self.group[i - 1] == g {
+                run + 1
+            } else {
+                1
+            };
             best = best.max(run);
         }
         best

@@ -1,5 +1,5 @@
 //! The Neumann–Neumann preconditioner of the interface problem, built from the elements
-//! of `K⁰` (Le Tallec 1994; Mandel 1993 without its coarse problem):
+//! of `K⁰` (Le Tallec 1994), and the coarse space that balances it (Mandel 1993):
 //!
 //! ```text
 //! M⁻¹ r = Σ_s R_sᵀ D_s (S⁽ˢ⁾ + ε Δ_s)⁻¹ D_s R_s r,
@@ -8,12 +8,13 @@
 //! with `S⁽ˢ⁾` the Schur complement on its interface dofs `Γ_s` of the part's own
 //! stiffness `K⁽ˢ⁾ = Σ_{e ∈ s} K_e` (its elements only, so `Σ_s K⁽ˢ⁾ = K`), `D_s` the
 //! inverse multiplicity of each interface dof, and `ε Δ_s` (`ε` =
-//! [`NEUMANN_SHIFT`] times the diagonal of `K⁽ˢ⁾` on `Γ_s`) the shift that makes the
+//! `1e-2` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift that makes the
 //! local problem of a floating part (one without supports) non-singular. A floating
-//! part's rigid-body modes then give `M⁻¹S` a few large eigenvalues; balancing
-//! Neumann–Neumann would remove them with a coarse problem, here the Ritz vectors of
-//! the first system (which converge first to the extreme eigenvalues) deflate them in
-//! every later system. `(S⁽ˢ⁾ + ε Δ_s)⁻¹ v` is the interface part of the solve of
+//! part's rigid-body modes then give `M⁻¹S` large eigenvalues. Balancing
+//! Neumann–Neumann removes them with a coarse problem on those modes; here they are
+//! found without coordinates, as the vectors each part's shifted inverse amplifies most
+//! ([`Neumann::coarse_space`]), and deflate every solve together with the Ritz vectors
+//! of the first system. `(S⁽ˢ⁾ + ε Δ_s)⁻¹ v` is the interface part of the solve of
 //! `K⁽ˢ⁾ + ε Δ_s` with `[0; v]`, one factor per part, of `K⁰`: the preconditioner stays
 //! that of the first system, as the paper's IC(ξ) of `K⁰` does.
 //!
@@ -35,8 +36,13 @@ use super::decomposition::{Decomposition, Place};
 use super::exchange::Exchange;
 use crate::op::Precond;
 
-/// Relative shift of the interface diagonal of each part's Neumann matrix.
-pub(super) const NEUMANN_SHIFT: f64 = 1e-6;
+/// Shift of each part's Neumann matrix on its interface dofs, relative to the diagonal
+/// of the assembled `K_ΓΓ`. Relative to the part's own diagonal it fails: an interface
+/// dof that a part touches only through a nearly degenerate beam (local diagonal 1e-14
+/// of the assembled one on PB) then makes the local inverse huge and CG stagnate. On PB
+/// 8³, 4 parts, 20 systems: 3 321 / 1 756 / 849 interface iterations for 1e-6 / 1e-4 /
+/// 1e-2 without the coarse space, 791–884 for 3e-2 to 3e-1 with it.
+pub(super) const NEUMANN_SHIFT: f64 = 1e-2;
 
 /// One part's factored Neumann matrix.
 #[derive(Debug)]
@@ -54,6 +60,7 @@ impl LocalNeumann {
         part: u32,
         d: &Decomposition,
         elements: &[SymBlock],
+        kgg_diag: &[f64],
         params: UpdownParams,
     ) -> Result<Self, DdError> {
         let n_i = d.interiors[part as usize].len();
@@ -65,11 +72,11 @@ impl LocalNeumann {
             .collect();
         for e in &mine {
             for &x in &e.dofs {
-                if let Place::Interface { index } = d.place[x as usize] {
-                    if local_of_gamma[index as usize] == u32::MAX {
-                        local_of_gamma[index as usize] = 0;
-                        gamma.push(index);
-                    }
+                if let Place::Interface { index } = d.place[x as usize]
+                    && local_of_gamma[index as usize] == u32::MAX
+                {
+                    local_of_gamma[index as usize] = 0;
+                    gamma.push(index);
                 }
             }
         }
@@ -83,7 +90,6 @@ impl LocalNeumann {
         };
         let m = n_i + gamma.len();
         let mut trip = Vec::new();
-        let mut diag = vec![0.0; gamma.len()];
         for e in &mine {
             let k = e.dofs.len();
             for (a, &x) in e.dofs.iter().enumerate() {
@@ -91,13 +97,10 @@ impl LocalNeumann {
                 for (b, &y) in e.dofs.iter().enumerate() {
                     trip.push((la, local(y), e.block[a * k + b]));
                 }
-                if la >= n_i {
-                    diag[la - n_i] += e.block[a * k + a];
-                }
             }
         }
-        for (k, dg) in diag.iter().enumerate() {
-            trip.push((n_i + k, n_i + k, NEUMANN_SHIFT * dg));
+        for (k, &g) in gamma.iter().enumerate() {
+            trip.push((n_i + k, n_i + k, NEUMANN_SHIFT * kgg_diag[g as usize]));
         }
         let kn = CsrMatrix::from_triplets(m, m, &trip);
         let factor = UpdatableCholesky::with_params(&kn, params)
@@ -131,12 +134,13 @@ impl Neumann {
         parts: &[u32],
         d: &Decomposition,
         elements: &[SymBlock],
+        kgg_diag: &[f64],
         params: UpdownParams,
         exchange: &dyn Exchange,
     ) -> Result<Self, DdError> {
         let locals = parts
             .iter()
-            .map(|&p| LocalNeumann::new(p, d, elements, params))
+            .map(|&p| LocalNeumann::new(p, d, elements, kgg_diag, params))
             .collect::<Result<Vec<_>, _>>()?;
         let mut count = vec![0.0; d.n_interface()];
         for l in &locals {
@@ -179,7 +183,9 @@ impl Neumann {
             let mut x = vec![0.0; modes * m];
             let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ u64::from(p);
             for v in x.iter_mut() {
-                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1);
                 *v = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
             }
             for _ in 0..3 {

@@ -71,7 +71,11 @@ impl BlockJacobi {
                 return Err(SolveError::NotPositiveDefinite { pivot: start[b] });
             }
         }
-        Ok(Self { start, offset, chol })
+        Ok(Self {
+            start,
+            offset,
+            chol,
+        })
     }
 }
 
@@ -80,7 +84,11 @@ impl Precond for BlockJacobi {
         z.copy_from_slice(r);
         for b in 0..self.start.len() - 1 {
             let (s, e) = (self.start[b], self.start[b + 1]);
-            dense_cholesky_solve(&self.chol[self.offset[b]..self.offset[b + 1]], e - s, &mut z[s..e]);
+            dense_cholesky_solve(
+                &self.chol[self.offset[b]..self.offset[b + 1]],
+                e - s,
+                &mut z[s..e],
+            );
         }
     }
 }

@@ -215,7 +215,13 @@ impl DdSolver {
         decomposition: Decomposition,
         params: Params,
     ) -> Result<Self, DdError> {
-        Self::new(k, decomposition, Some(elements), Box::new(SingleProcess), params)
+        Self::new(
+            k,
+            decomposition,
+            Some(elements),
+            Box::new(SingleProcess),
+            params,
+        )
     }
 
     /// The solver of this rank of `exchange`: it holds the parts
@@ -307,10 +313,16 @@ impl DdSolver {
         let precond = match elements {
             Some(elements) => {
                 let parts: Vec<u32> = subs.iter().map(|s| s.part).collect();
+                let mut diag = vec![0.0; n_gamma];
+                for (r, &g) in rows.owned.iter().enumerate() {
+                    diag[g as usize] = rows.kgg.get(r, g as usize).unwrap_or(0.0);
+                }
+                exchange.sum(&mut diag);
                 let mut nn = Neumann::new(
                     &parts,
                     &decomposition,
                     elements,
+                    &diag,
                     factor_params,
                     exchange.as_ref(),
                 )?;
@@ -621,14 +633,27 @@ impl DdSolver {
                 ..Default::default()
             };
             cg_core(
-                exec, &op, &precond, &self.b, &mut self.x, &mut self.ws, tol_abs,
-                params.max_iter, hooks, info,
+                exec,
+                &op,
+                &precond,
+                &self.b,
+                &mut self.x,
+                &mut self.ws,
+                tol_abs,
+                params.max_iter,
+                hooks,
+                info,
             )?;
             if record {
                 let t = Instant::now();
                 let lz = &self.lanczos;
                 let steps = lz.recorded().min(lz.alpha.len());
-                let sel = select_ritz(&lz.alpha[..steps], &lz.beta, params.delta, params.max_recycled);
+                let sel = select_ritz(
+                    &lz.alpha[..steps],
+                    &lz.beta,
+                    params.delta,
+                    params.max_recycled,
+                );
                 let rows = ritz_rows(lz, &sel);
                 let proj = match proj.as_mut() {
                     Some(p) => {
@@ -698,6 +723,28 @@ impl DdSolver {
                 )
             }
         }
+    }
+
+    /// Applies the changes of one system, those that stiffen (`tr B > 0`, such as the
+    /// springs that pin a loose fragment) before those that soften (removals), so that
+    /// every intermediate matrix stays positive definite when the final one is: a removal
+    /// that cuts a fragment loose is applied after its pins.
+    ///
+    /// # Errors
+    /// As [`DdSolver::apply_change`]; the changes before the failed one stay applied.
+    pub fn apply_changes(&mut self, changes: &[SymBlock]) -> Result<(), DdError> {
+        let trace = |b: &SymBlock| {
+            let m = b.dofs.len();
+            (0..m)
+                .map(|i| b.block.get(i * m + i).copied().unwrap_or(0.0))
+                .sum::<f64>()
+        };
+        let (up, down): (Vec<&SymBlock>, Vec<&SymBlock>) =
+            changes.iter().partition(|b| trace(b) > 0.0);
+        for b in up.into_iter().chain(down) {
+            self.apply_change(b)?;
+        }
+        Ok(())
     }
 
     /// Applies the change `K ← K + Lᵀ B L` (global dofs) to the parts and rows held here
