@@ -600,7 +600,7 @@ impl Engine {
                     None => {
                         let d = Decomposition::metis(k, *parts).map_err(Failure::Dd)?;
                         let dd =
-                            DdSolver::from_matrix(k, d, params.clone()).map_err(Failure::Dd)?;
+                            DdSolver::from_matrix(k, d, (**params).clone()).map_err(Failure::Dd)?;
                         let st = dd.stats();
                         eprintln!(
                             "krylov-seq: {parts} parts, interface {} dofs, interiors {:?}, factor entries {:?}",
