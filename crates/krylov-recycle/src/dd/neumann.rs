@@ -7,8 +7,9 @@
 //!
 //! with `S⁽ˢ⁾` the Schur complement on its interface dofs `Γ_s` of the part's own
 //! stiffness `K⁽ˢ⁾ = Σ_{e ∈ s} K_e` (its elements only, so `Σ_s K⁽ˢ⁾ = K`), `D_s` the
-//! inverse multiplicity of each interface dof, and `ε Δ_s` (`ε` =
-//! `1e-2` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift that makes the
+//! stiffness weights `K⁽ˢ⁾_gg / K_gg` of each interface dof (`Σ_s D_s = I`; a part that
+//! touches a dof only through a nearly degenerate beam barely counts), and `ε Δ_s` (`ε` =
+//! `1e-6` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift that makes the
 //! local problem of a floating part (one without supports) non-singular. A floating
 //! part's rigid-body modes then give `M⁻¹S` large eigenvalues. Balancing
 //! Neumann–Neumann removes them with a coarse problem on those modes; here they are
@@ -37,12 +38,12 @@ use super::exchange::Exchange;
 use crate::op::Precond;
 
 /// Shift of each part's Neumann matrix on its interface dofs, relative to the diagonal
-/// of the assembled `K_ΓΓ`. Relative to the part's own diagonal it fails: an interface
-/// dof that a part touches only through a nearly degenerate beam (local diagonal 1e-14
-/// of the assembled one on PB) then makes the local inverse huge and CG stagnate. On PB
-/// 8³, 4 parts, 20 systems: 3 321 / 1 756 / 849 interface iterations for 1e-6 / 1e-4 /
-/// 1e-2 without the coarse space, 791–884 for 3e-2 to 3e-1 with it.
-pub(super) const NEUMANN_SHIFT: f64 = 1e-2;
+/// of the assembled `K_ΓΓ`. On PB 16³, 4 parts, the first 50 systems (first / median
+/// later interface iterations): 99 / 22 for 1e-1, 63 / 16 for 1e-2, 36 / 17 for 1e-4,
+/// 33 / 15 for 1e-6 and 1e-8; 1e-10 leaves a floating part's matrix too close to
+/// singular to factor. With weights by multiplicity instead of stiffness, and the shift
+/// relative to each part's own diagonal, CG stagnated on PB 8³.
+pub(super) const NEUMANN_SHIFT: f64 = 1e-6;
 
 /// One part's factored Neumann matrix.
 #[derive(Debug)]
@@ -50,6 +51,8 @@ pub(super) struct LocalNeumann {
     n_i: usize,
     /// Interface indices of `Γ_s`, increasing.
     gamma: Vec<u32>,
+    /// The diagonal of `K⁽ˢ⁾` on `Γ_s`, then (after [`Neumann::new`]) the weights `D_s`.
+    weight: Vec<f64>,
     factor: UpdatableCholesky,
     rhs: Vec<f64>,
 }
@@ -90,12 +93,16 @@ impl LocalNeumann {
         };
         let m = n_i + gamma.len();
         let mut trip = Vec::new();
+        let mut weight = vec![0.0; gamma.len()];
         for e in &mine {
             let k = e.dofs.len();
             for (a, &x) in e.dofs.iter().enumerate() {
                 let la = local(x);
                 for (b, &y) in e.dofs.iter().enumerate() {
                     trip.push((la, local(y), e.block[a * k + b]));
+                }
+                if la >= n_i {
+                    weight[la - n_i] += e.block[a * k + a];
                 }
             }
         }
@@ -108,6 +115,7 @@ impl LocalNeumann {
         Ok(Self {
             n_i,
             gamma,
+            weight,
             factor,
             rhs: vec![0.0; m],
         })
@@ -124,8 +132,7 @@ impl LocalNeumann {
 #[derive(Debug)]
 pub(super) struct Neumann {
     pub parts: Vec<LocalNeumann>,
-    /// `1 / multiplicity` of every interface dof.
-    pub scale: Vec<f64>,
+    pub n_interface: usize,
 }
 
 impl Neumann {
@@ -142,22 +149,28 @@ impl Neumann {
             .iter()
             .map(|&p| LocalNeumann::new(p, d, elements, kgg_diag, params))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut count = vec![0.0; d.n_interface()];
+        let mut total = vec![0.0; d.n_interface()];
         for l in &locals {
-            for &g in &l.gamma {
-                count[g as usize] += 1.0;
+            for (&g, &w) in l.gamma.iter().zip(&l.weight) {
+                total[g as usize] += w;
             }
         }
-        exchange.sum(&mut count);
-        if let Some(g) = count.iter().position(|&c| c == 0.0) {
+        exchange.sum(&mut total);
+        if let Some(g) = total.iter().position(|&c| !(c > 0.0)) {
             return Err(DdError::Partition(format!(
-                "no element touches interface dof {}",
+                "no element stiffens interface dof {}",
                 d.interface[g]
             )));
         }
+        let mut locals = locals;
+        for l in &mut locals {
+            for (&g, w) in l.gamma.iter().zip(l.weight.iter_mut()) {
+                *w /= total[g as usize];
+            }
+        }
         Ok(Self {
             parts: locals,
-            scale: count.iter().map(|c| 1.0 / c).collect(),
+            n_interface: d.n_interface(),
         })
     }
 }
@@ -176,7 +189,7 @@ impl Neumann {
         modes: usize,
         exchange: &dyn Exchange,
     ) -> Vec<f64> {
-        let n_gamma = self.scale.len();
+        let n_gamma = self.n_interface;
         let mut z = vec![0.0; n_parts * modes * n_gamma];
         for (l, &p) in self.parts.iter_mut().zip(parts) {
             let m = l.rhs.len();
@@ -200,7 +213,7 @@ impl Neumann {
             for j in 0..modes {
                 let row = (p as usize * modes + j) * n_gamma;
                 for (k, &g) in l.gamma.iter().enumerate() {
-                    z[row + g as usize] = self.scale[g as usize] * x[j * m + l.n_i + k];
+                    z[row + g as usize] = l.weight[k] * x[j * m + l.n_i + k];
                 }
             }
         }
@@ -233,7 +246,6 @@ fn orthonormalise(x: &mut [f64], m: usize) {
 /// [`Neumann`] as a [`Precond`] for one solve.
 pub(super) struct NeumannOp<'a> {
     pub parts: RefCell<&'a mut [LocalNeumann]>,
-    pub scale: &'a [f64],
     pub exchange: &'a dyn Exchange,
 }
 
@@ -244,13 +256,13 @@ impl Precond for NeumannOp<'_> {
             let n_i = l.n_i;
             l.rhs[..n_i].fill(0.0);
             for (k, &g) in l.gamma.iter().enumerate() {
-                l.rhs[n_i + k] = self.scale[g as usize] * r[g as usize];
+                l.rhs[n_i + k] = l.weight[k] * r[g as usize];
             }
             l.factor
                 .solve_in_place(&mut l.rhs)
                 .expect("the Neumann factor is never changed");
             for (k, &g) in l.gamma.iter().enumerate() {
-                z[g as usize] += self.scale[g as usize] * l.rhs[n_i + k];
+                z[g as usize] += l.weight[k] * l.rhs[n_i + k];
             }
         }
         self.exchange.sum(z);

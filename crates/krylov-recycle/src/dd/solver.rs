@@ -131,7 +131,6 @@ impl Interface {
             Self::Blocks(m) => InterfaceOp::Blocks(m),
             Self::Neumann(n) => InterfaceOp::Neumann(NeumannOp {
                 parts: RefCell::new(&mut n.parts),
-                scale: &n.scale,
                 exchange,
             }),
         }
@@ -176,6 +175,10 @@ pub struct DdSolver {
     lanczos: Lanczos,
     /// Interface solution of the last solve.
     x: Vec<f64>,
+    /// The start of the current solve (restored for a second attempt).
+    x_start: Vec<f64>,
+    /// Iterations of the first system.
+    first_iterations: usize,
     b: Vec<f64>,
     ws: CgWorkspace,
     applications: Cell<u64>,
@@ -361,6 +364,8 @@ impl DdSolver {
             ritz: None,
             lanczos: Lanczos::default(),
             x: vec![0.0; n_gamma],
+            x_start: vec![0.0; n_gamma],
+            first_iterations: 0,
             b: vec![0.0; n_gamma],
             ws: CgWorkspace::new(n_gamma),
             applications: Cell::new(0),
@@ -644,6 +649,7 @@ impl DdSolver {
                 hooks,
                 info,
             )?;
+            self.first_iterations = info.iterations;
             if record {
                 let t = Instant::now();
                 let lz = &self.lanczos;
@@ -686,41 +692,67 @@ impl DdSolver {
                 let refresh = params
                     .srks_refresh_every
                     .is_some_and(|e| proj.systems_since_refresh + 1 >= e.max(1));
-                if self.recycle == Recycle::Recompute || !proj.valid || refresh {
+                let mut fresh = self.recycle == Recycle::Recompute || !proj.valid || refresh;
+                if fresh {
                     proj.recompute(exec, &op);
                     info.recomputed_projector = self.recycle == Recycle::Explicit;
                 } else {
                     proj.systems_since_refresh += 1;
                 }
-                if !proj.factor() {
-                    proj.recompute(exec, &op);
-                    proj.factor();
-                    info.recomputed_projector = true;
+                self.x_start.copy_from_slice(&self.x);
+                // An updated projector that has drifted (a removal that nearly cuts a
+                // part's interior loose makes its ΔS ill-conditioned) shows as CG that
+                // does not converge: the attempt is capped, then made again with the
+                // projector recomputed from S.
+                let first = self.first_iterations.max(1);
+                loop {
+                    if !proj.factor() && !fresh {
+                        proj.recompute(exec, &op);
+                        proj.factor();
+                        fresh = true;
+                        info.recomputed_projector = true;
+                    }
+                    let g = &mut self.ws.t;
+                    op.apply(&self.x, g);
+                    for (gi, bi) in g.iter_mut().zip(&self.b) {
+                        *gi = bi - *gi;
+                    }
+                    let g = g.clone();
+                    proj.coarse(exec, &g, &mut self.x);
+                    info.setup_s += setup.elapsed().as_secs_f64();
+                    let cap = if fresh {
+                        params.max_iter
+                    } else {
+                        params.max_iter.min(4 * first + 50)
+                    };
+                    let hooks = Hooks {
+                        correction: Some(&mut *proj),
+                        ..Default::default()
+                    };
+                    let res = cg_core(
+                        exec,
+                        &op,
+                        &precond,
+                        &self.b,
+                        &mut self.x,
+                        &mut self.ws,
+                        tol_abs,
+                        cap,
+                        hooks,
+                        info,
+                    );
+                    match res {
+                        Err(SolveError::NoConvergence { .. } | SolveError::Breakdown { .. })
+                            if !fresh =>
+                        {
+                            self.x.copy_from_slice(&self.x_start);
+                            proj.recompute(exec, &op);
+                            fresh = true;
+                            info.recomputed_projector = true;
+                        }
+                        other => return other,
+                    }
                 }
-                let g = &mut self.ws.t;
-                op.apply(&self.x, g);
-                for (gi, bi) in g.iter_mut().zip(&self.b) {
-                    *gi = bi - *gi;
-                }
-                let g = g.clone();
-                proj.coarse(exec, &g, &mut self.x);
-                info.setup_s += setup.elapsed().as_secs_f64();
-                let hooks = Hooks {
-                    correction: Some(proj),
-                    ..Default::default()
-                };
-                cg_core(
-                    exec,
-                    &op,
-                    &precond,
-                    &self.b,
-                    &mut self.x,
-                    &mut self.ws,
-                    tol_abs,
-                    params.max_iter,
-                    hooks,
-                    info,
-                )
             }
         }
     }
