@@ -156,7 +156,7 @@ impl Neumann {
             }
         }
         exchange.sum(&mut total);
-        if let Some(g) = total.iter().position(|&c| !(c > 0.0)) {
+        if let Some(g) = total.iter().position(|&c| !crate::kernels::positive(c)) {
             return Err(DdError::Partition(format!(
                 "no element stiffens interface dof {}",
                 d.interface[g]
