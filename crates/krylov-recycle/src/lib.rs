@@ -20,7 +20,9 @@
 //! and iterations. The matrix and change types, [`CsrMatrix`] (with in-place symmetric
 //! updates) and [`SymBlock`], come from [`cholesky_updown`], which also holds the
 //! updatable sparse Cholesky factor [`cholesky_updown::UpdatableCholesky`], and are
-//! re-exported here. The building blocks are public too: the [`LinOp`]/[`Precond`]
+//! re-exported here. For a sequence too large for one factor, [`dd`] solves it by
+//! domain decomposition: METIS parts with interior factors that follow the changes, and
+//! the same recycling on the interface problem. The building blocks are public too: the [`LinOp`]/[`Precond`]
 //! traits, [`ic::IncompleteCholesky`] and the generic [`pcg::pcg`] with its
 //! [`PcgParams`]. Kernels run on `Params::threads`
 //! threads with results identical bit for bit to one thread ([`kernels`]).

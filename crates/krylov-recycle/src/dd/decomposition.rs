@@ -50,7 +50,8 @@ impl Decomposition {
     }
 
     /// The decomposition given the part of every dof: the interface is the vertex
-    /// separator described in the [module documentation](self).
+    /// separator of the [`dd` module documentation](super): the higher part of every coupled
+    /// pair of parts gives up its dof.
     ///
     /// # Errors
     /// [`DdError::Partition`] when `part` has the wrong length or a part `≥ parts`.
