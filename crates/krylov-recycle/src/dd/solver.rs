@@ -973,3 +973,83 @@ fn select_rows(k: &CsrMatrix, dofs: &[u32]) -> CsrMatrix {
         values,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cholesky_updown::synthetic;
+
+    /// `S` column by column through the operator.
+    fn dense_schur(dd: &mut DdSolver) -> Vec<f64> {
+        let n = dd.x.len();
+        let op = SchurOp {
+            rows: &dd.rows,
+            subs: RefCell::new(&mut dd.subs),
+            exchange: dd.exchange.as_ref(),
+            applications: &dd.applications,
+        };
+        let mut s = vec![0.0; n * n];
+        let mut e = vec![0.0; n];
+        for j in 0..n {
+            e.fill(0.0);
+            e[j] = 1.0;
+            op.apply(&e, &mut s[j * n..(j + 1) * n]);
+        }
+        s
+    }
+
+    #[test]
+    fn the_low_rank_change_of_s_is_that_of_the_dense_schur_complement() {
+        let net = synthetic::spring_network_2d(10, 8, 3);
+        let k = net.matrix.clone();
+        let d = Decomposition::metis(&k, 2).unwrap();
+        let n_gamma = d.n_interface();
+        // An element with both interior and interface dofs, and one inside an interior.
+        let mixed = |e: &SymBlock| {
+            let on = |x: &u32| matches!(d.place[*x as usize], Place::Interface { .. });
+            e.dofs.iter().any(on) && !e.dofs.iter().all(on)
+        };
+        let inner = |e: &SymBlock| {
+            e.dofs
+                .iter()
+                .all(|x| matches!(d.place[*x as usize], Place::Interior { .. }))
+        };
+        let picks = [
+            net.elements.iter().position(mixed).unwrap(),
+            net.elements.iter().position(inner).unwrap(),
+        ];
+        let mut dd = DdSolver::from_matrix(&k, d, Params::default()).unwrap();
+        for e in picks {
+            let change = synthetic::removal(&net.elements[e]);
+            let before = dense_schur(&mut dd);
+            let places: Vec<Place> = change
+                .dofs
+                .iter()
+                .map(|&x| dd.decomposition.place[x as usize])
+                .collect();
+            let part = dd.decomposition.part_of(&change.dofs).unwrap();
+            let (vecs, lambda) = eigen_terms(&change.block, change.dofs.len());
+            let sub = &mut dd.subs[dd.local_of_part[part as usize].unwrap()];
+            let (w, g) = sub.schur_change(&places, &vecs, &lambda, n_gamma).unwrap();
+            dd.apply_change(&change).unwrap();
+            let after = dense_schur(&mut dd);
+            let q = lambda.len();
+            let scale = before.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for i in 0..n_gamma {
+                for j in 0..n_gamma {
+                    let mut low = 0.0;
+                    for a in 0..q {
+                        for b in 0..q {
+                            low += w[a * n_gamma + i] * g[a * q + b] * w[b * n_gamma + j];
+                        }
+                    }
+                    let exact = after[i * n_gamma + j] - before[i * n_gamma + j];
+                    assert!(
+                        (low - exact).abs() <= 1e-10 * scale,
+                        "element {e}, ({i}, {j}): {low} against {exact}"
+                    );
+                }
+            }
+        }
+    }
+}
