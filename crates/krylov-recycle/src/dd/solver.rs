@@ -157,6 +157,10 @@ enum Recycle {
 /// kernels and the interior factors) are read as for the sequence solver. The stop is
 /// always `‖b − S x‖ ≤ tol·‖f‖`, which bounds `‖f − K u‖/‖f‖` by `tol`; each solve
 /// starts from the interface solution of the previous one.
+///
+/// Across ranks, an error on one rank may leave the others waiting in a collective: the
+/// caller ends them all on any error (MPI: `MPI_Abort`). A change refused by the rank
+/// holding its part is reported on every rank ([`DdError::Refused`] on the others).
 pub struct DdSolver {
     decomposition: Decomposition,
     /// Index in `subs` of each part held here.
