@@ -18,7 +18,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use crack_driver::mpi_exchange::MpiExchange;
 use krylov_recycle::cholesky_updown::{CsrMatrix, UpdatableCholesky, synthetic};
-use krylov_recycle::dd::{DdSolver, Decomposition, Exchange};
+use krylov_recycle::dd::{DdSolver, DdVectors, Decomposition, Exchange};
 use krylov_recycle::{Params, Strategy};
 use mpi::traits::Communicator;
 
@@ -107,7 +107,6 @@ fn run(cli: &Cli, exchange: MpiExchange) -> Result<bool, Failure> {
         Ok(d) => d,
         Err(e) => return Err((exchange, e.to_string())),
     };
-    let interface: Vec<u32> = d.interface.clone();
     let rows = own_rows(&k, &d, rank, ranks);
     let params = Params {
         strategy,
@@ -146,22 +145,7 @@ fn run(cli: &Cli, exchange: MpiExchange) -> Result<bool, Failure> {
             Ok(info) => info,
             Err(err) => return Err((check, format!("system {s}: {err}"))),
         };
-        // The whole solution on every rank: interiors from their holders, the
-        // interface (held by all) from rank 0.
-        let mut u = vec![0.0; n];
-        let parts_here = dd.local_parts();
-        let decomposition = dd.decomposition();
-        for (p, ui) in parts_here.iter().zip(&uv.interiors) {
-            for (&dof, &x) in decomposition.interiors[*p as usize].iter().zip(ui) {
-                u[dof as usize] = x;
-            }
-        }
-        if rank == 0 {
-            for (&dof, &x) in interface.iter().zip(&uv.interface) {
-                u[dof as usize] = x;
-            }
-        }
-        check.sum(&mut u);
+        let u = whole_solution(&dd, &uv, &check);
         if rank == 0 {
             let mut exact = f.clone();
             let solved = UpdatableCholesky::new(&k).and_then(|mut c| c.solve_in_place(&mut exact));
@@ -190,20 +174,44 @@ fn run(cli: &Cli, exchange: MpiExchange) -> Result<bool, Failure> {
             );
         }
     }
+    report(&dd, &check, parts, ok);
+    Ok(ok)
+}
+
+/// The whole solution on every rank: interiors from their holders, the interface (held
+/// by all) from rank 0.
+fn whole_solution(dd: &DdSolver, uv: &DdVectors, check: &MpiExchange) -> Vec<f64> {
+    let d = dd.decomposition();
+    let mut u = vec![0.0; d.n()];
+    for (p, ui) in dd.local_parts().iter().zip(&uv.interiors) {
+        for (&dof, &x) in d.interiors[*p as usize].iter().zip(ui) {
+            u[dof as usize] = x;
+        }
+    }
+    if check.rank() == 0 {
+        for (&dof, &x) in d.interface.iter().zip(&uv.interface) {
+            u[dof as usize] = x;
+        }
+    }
+    check.sum(&mut u);
+    u
+}
+
+/// Rank 0 prints every rank's sizes and traffic.
+fn report(dd: &DdSolver, check: &MpiExchange, parts: usize, ok: bool) {
+    let (rank, ranks) = (check.rank(), check.ranks());
     let st = dd.stats();
     let mut per_rank = vec![0.0; 4 * ranks];
     let interior: usize = st.interior_dofs.iter().sum();
     let entries: usize = st.factor_entries.iter().sum();
-    for (j, v) in [
-        interior,
-        entries,
-        st.traffic.messages as usize,
-        st.traffic.bytes as usize,
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        per_rank[j * ranks + rank] = v as f64;
+    let values = [
+        interior as f64,
+        entries as f64,
+        st.traffic.messages as f64,
+        st.traffic.bytes as f64,
+    ];
+    for (j, v) in values.into_iter().enumerate() {
+        per_rank[j * ranks + rank] = v;
     }
     check.sum(&mut per_rank);
     if rank == 0 {
@@ -223,5 +231,4 @@ fn run(cli: &Cli, exchange: MpiExchange) -> Result<bool, Failure> {
             })
         );
     }
-    Ok(ok)
 }

@@ -65,6 +65,42 @@ struct InterfaceRows {
 }
 
 impl InterfaceRows {
+    /// The rows of `k_rows` of the interface dofs of `rank`'s parts, restricted to the
+    /// interface columns.
+    fn new(k_rows: &CsrMatrix, d: &Decomposition, rank: usize, ranks: usize) -> Self {
+        let n_gamma = d.n_interface();
+        let mut owned = Vec::new();
+        let mut row_of = vec![u32::MAX; n_gamma];
+        let mut trip = Vec::new();
+        for (g, &dof) in d.interface.iter().enumerate() {
+            let p = d.part[dof as usize] as usize;
+            if d.rank_of_part(p, ranks) != rank {
+                continue;
+            }
+            let r = owned.len();
+            row_of[g] = r as u32;
+            owned.push(g as u32);
+            let (cols, vals) = k_rows.row(dof as usize);
+            for (&j, &v) in cols.iter().zip(vals) {
+                if let Place::Interface { index } = d.place[j as usize] {
+                    trip.push((r, index as usize, v));
+                }
+            }
+        }
+        let kgg = CsrMatrix::from_triplets(owned.len(), n_gamma, &trip);
+        Self { owned, row_of, kgg }
+    }
+
+    /// The diagonal of `K_ΓΓ`, whole on every rank.
+    fn diagonal(&self, exchange: &dyn Exchange) -> Vec<f64> {
+        let mut diag = vec![0.0; self.row_of.len()];
+        for (r, &g) in self.owned.iter().enumerate() {
+            diag[g as usize] = self.kgg.get(r, g as usize).unwrap_or(0.0);
+        }
+        exchange.sum(&mut diag);
+        diag
+    }
+
     /// `y[g] += (K_ΓΓ x)[g]` for the held rows.
     fn add_product(&self, x: &[f64], y: &mut [f64]) {
         for (r, &g) in self.owned.iter().enumerate() {
@@ -296,35 +332,12 @@ impl DdSolver {
                 factor_params,
             )?);
         }
-        let mut owned = Vec::new();
-        let mut row_of = vec![u32::MAX; n_gamma];
-        let mut trip = Vec::new();
-        for (g, &d) in decomposition.interface.iter().enumerate() {
-            let p = decomposition.part[d as usize] as usize;
-            if decomposition.rank_of_part(p, ranks) != rank {
-                continue;
-            }
-            let r = owned.len();
-            row_of[g] = r as u32;
-            owned.push(g as u32);
-            let (cols, vals) = k_rows.row(d as usize);
-            for (&j, &v) in cols.iter().zip(vals) {
-                if let Place::Interface { index } = decomposition.place[j as usize] {
-                    trip.push((r, index as usize, v));
-                }
-            }
-        }
-        let kgg = CsrMatrix::from_triplets(owned.len(), n_gamma, &trip);
-        let rows = InterfaceRows { owned, row_of, kgg };
+        let rows = InterfaceRows::new(k_rows, &decomposition, rank, ranks);
         let mut coarse = None;
         let precond = match elements {
             Some(elements) => {
                 let parts: Vec<u32> = subs.iter().map(|s| s.part).collect();
-                let mut diag = vec![0.0; n_gamma];
-                for (r, &g) in rows.owned.iter().enumerate() {
-                    diag[g as usize] = rows.kgg.get(r, g as usize).unwrap_or(0.0);
-                }
-                exchange.sum(&mut diag);
+                let diag = rows.diagonal(exchange.as_ref());
                 let mut nn = Neumann::new(
                     &parts,
                     &decomposition,
@@ -601,8 +614,7 @@ impl DdSolver {
 
     /// CG on `S x = b` from the last `x`, with the recycled space when there is one.
     fn solve_interface(&mut self, tol_abs: f64, info: &mut SolveInfo) -> Result<(), SolveError> {
-        let n = self.x.len();
-        if n == 0 {
+        if self.x.is_empty() {
             return Ok(());
         }
         let op = SchurOp {
@@ -611,153 +623,34 @@ impl DdSolver {
             exchange: self.exchange.as_ref(),
             applications: &self.applications,
         };
-        let (exec, params) = (&self.exec, &self.params);
         let precond = self.precond.op(self.exchange.as_ref());
-        let setup = Instant::now();
-        if self.projector.is_none() {
-            // The first system: CG deflated by the coarse space (when there is one),
-            // recording the Lanczos data whose Ritz vectors join it.
-            let mut proj = self.coarse.take();
-            if let Some(p) = proj.as_mut() {
-                p.recompute(exec, &op);
-                p.factor();
-                let g = &mut self.ws.t;
-                op.apply(&self.x, g);
-                for (gi, bi) in g.iter_mut().zip(&self.b) {
-                    *gi = bi - *gi;
-                }
-                let g = g.clone();
-                p.coarse(exec, &g, &mut self.x);
-            }
-            let record = self.recycle != Recycle::None;
-            if record {
-                self.lanczos.clear(n);
-                let limit = (params.lanczos_memory_mib << 20) / (8 * n);
-                self.lanczos.v_limit = Some(limit.max(1));
-            }
-            info.setup_s += setup.elapsed().as_secs_f64();
-            let hooks = Hooks {
-                lanczos: record.then_some(&mut self.lanczos),
-                correction: proj.as_mut().map(|p| p as &mut dyn ZCorrection),
-                ..Default::default()
-            };
-            cg_core(
-                exec,
-                &op,
-                &precond,
-                &self.b,
-                &mut self.x,
-                &mut self.ws,
-                tol_abs,
-                params.max_iter,
-                hooks,
-                info,
-            )?;
-            self.first_iterations = info.iterations;
-            if record {
-                let t = Instant::now();
-                let lz = &self.lanczos;
-                let steps = lz.recorded().min(lz.alpha.len());
-                let sel = select_ritz(
-                    &lz.alpha[..steps],
-                    &lz.beta,
-                    params.delta,
-                    params.max_recycled,
-                );
-                let rows = ritz_rows(lz, &sel);
-                let proj = match proj.as_mut() {
-                    Some(p) => {
-                        let mut ck = vec![0.0; rows.len()];
-                        for (c, kc) in rows.chunks(n).zip(ck.chunks_mut(n)) {
-                            op.apply(c, kc);
-                        }
-                        p.append(exec, &rows, &ck, &sel.values);
-                        proj.take().expect("matched above")
-                    }
-                    None => {
-                        let mut p = Projector::from_rows(n, rows, sel.values.clone());
-                        p.recompute(exec, &op);
-                        p
-                    }
-                };
-                self.projector = Some(proj);
-                self.projector.as_mut().expect("set above").factor();
-                self.ritz = Some(sel);
-                self.lanczos = Lanczos::default();
-                info.setup_s += t.elapsed().as_secs_f64();
-            } else {
-                self.projector = proj;
-            }
-            return Ok(());
-        }
+        let cg = InterfaceCg {
+            exec: &self.exec,
+            params: &self.params,
+            recycle: self.recycle,
+            op: &op,
+            precond: &precond,
+            b: &self.b,
+            tol_abs,
+        };
         match self.projector.as_mut() {
-            None => unreachable!("the first system sets the projector"),
-            Some(proj) => {
-                let refresh = params
-                    .srks_refresh_every
-                    .is_some_and(|e| proj.systems_since_refresh + 1 >= e.max(1));
-                let mut fresh = self.recycle == Recycle::Recompute || !proj.valid || refresh;
-                if fresh {
-                    proj.recompute(exec, &op);
-                    info.recomputed_projector = self.recycle == Recycle::Explicit;
-                } else {
-                    proj.systems_since_refresh += 1;
-                }
-                self.x_start.copy_from_slice(&self.x);
-                // An updated projector that has drifted (a removal that nearly cuts a
-                // part's interior loose makes its ΔS ill-conditioned) shows as CG that
-                // does not converge: the attempt is capped, then made again with the
-                // projector recomputed from S.
-                let first = self.first_iterations.max(1);
-                loop {
-                    if !proj.factor() && !fresh {
-                        proj.recompute(exec, &op);
-                        proj.factor();
-                        fresh = true;
-                        info.recomputed_projector = true;
-                    }
-                    let g = &mut self.ws.t;
-                    op.apply(&self.x, g);
-                    for (gi, bi) in g.iter_mut().zip(&self.b) {
-                        *gi = bi - *gi;
-                    }
-                    let g = g.clone();
-                    proj.coarse(exec, &g, &mut self.x);
-                    info.setup_s += setup.elapsed().as_secs_f64();
-                    let cap = if fresh {
-                        params.max_iter
-                    } else {
-                        params.max_iter.min(4 * first + 50)
-                    };
-                    let hooks = Hooks {
-                        correction: Some(&mut *proj),
-                        ..Default::default()
-                    };
-                    let res = cg_core(
-                        exec,
-                        &op,
-                        &precond,
-                        &self.b,
-                        &mut self.x,
-                        &mut self.ws,
-                        tol_abs,
-                        cap,
-                        hooks,
-                        info,
-                    );
-                    match res {
-                        Err(SolveError::NoConvergence { .. } | SolveError::Breakdown { .. })
-                            if !fresh =>
-                        {
-                            self.x.copy_from_slice(&self.x_start);
-                            proj.recompute(exec, &op);
-                            fresh = true;
-                            info.recomputed_projector = true;
-                        }
-                        other => return other,
-                    }
-                }
+            None => {
+                let coarse = self.coarse.take();
+                let (proj, ritz) =
+                    cg.first_system(&mut self.x, &mut self.ws, &mut self.lanczos, coarse, info)?;
+                self.first_iterations = info.iterations;
+                self.projector = proj;
+                self.ritz = ritz;
+                Ok(())
             }
+            Some(proj) => cg.later_system(
+                &mut self.x,
+                &mut self.x_start,
+                &mut self.ws,
+                proj,
+                self.first_iterations,
+                info,
+            ),
         }
     }
 
@@ -933,6 +826,170 @@ impl DdSolver {
             self.rows.kgg.values[slot] += v;
         }
         Ok(())
+    }
+}
+
+/// One interface solve: what the first and the later systems share.
+struct InterfaceCg<'a> {
+    exec: &'a Exec,
+    params: &'a Params,
+    recycle: Recycle,
+    op: &'a SchurOp<'a>,
+    precond: &'a dyn Precond,
+    b: &'a [f64],
+    tol_abs: f64,
+}
+
+impl InterfaceCg<'_> {
+    /// `g = b − S x`, then `x += C (CᵀSC)⁻¹ Cᵀ g` (Algorithm 2's start).
+    fn coarse_start(&self, proj: &mut Projector, x: &mut [f64], g: &mut [f64]) {
+        self.op.apply(x, g);
+        for (gi, bi) in g.iter_mut().zip(self.b) {
+            *gi = bi - *gi;
+        }
+        proj.coarse(self.exec, g, x);
+    }
+
+    /// The first system: CG deflated by the coarse space (when there is one), recording
+    /// the Lanczos data whose converged Ritz vectors join it. Returns the projector of
+    /// the later systems and the Ritz selection.
+    fn first_system(
+        &self,
+        x: &mut [f64],
+        ws: &mut CgWorkspace,
+        lanczos: &mut Lanczos,
+        mut proj: Option<Projector>,
+        info: &mut SolveInfo,
+    ) -> Result<(Option<Projector>, Option<RitzSelection>), SolveError> {
+        let (exec, params, n) = (self.exec, self.params, x.len());
+        let setup = Instant::now();
+        if let Some(p) = proj.as_mut() {
+            p.recompute(exec, self.op);
+            p.factor();
+            let mut g = vec![0.0; n];
+            self.coarse_start(p, x, &mut g);
+        }
+        let record = self.recycle != Recycle::None;
+        if record {
+            lanczos.clear(n);
+            let limit = (params.lanczos_memory_mib << 20) / (8 * n);
+            lanczos.v_limit = Some(limit.max(1));
+        }
+        info.setup_s += setup.elapsed().as_secs_f64();
+        let hooks = Hooks {
+            lanczos: record.then_some(&mut *lanczos),
+            correction: proj.as_mut().map(|p| p as &mut dyn ZCorrection),
+            ..Default::default()
+        };
+        let (op, m) = (self.op, self.precond);
+        cg_core(
+            exec,
+            op,
+            m,
+            self.b,
+            x,
+            ws,
+            self.tol_abs,
+            params.max_iter,
+            hooks,
+            info,
+        )?;
+        if !record {
+            return Ok((proj, None));
+        }
+        let t = Instant::now();
+        let steps = lanczos.recorded().min(lanczos.alpha.len());
+        let alpha = &lanczos.alpha[..steps];
+        let sel = select_ritz(alpha, &lanczos.beta, params.delta, params.max_recycled);
+        let rows = ritz_rows(lanczos, &sel);
+        let mut proj = match proj {
+            Some(mut p) => {
+                let mut ck = vec![0.0; rows.len()];
+                for (c, kc) in rows.chunks(n).zip(ck.chunks_mut(n)) {
+                    op.apply(c, kc);
+                }
+                p.append(exec, &rows, &ck, &sel.values);
+                p
+            }
+            None => {
+                let mut p = Projector::from_rows(n, rows, sel.values.clone());
+                p.recompute(exec, op);
+                p
+            }
+        };
+        proj.factor();
+        *lanczos = Lanczos::default();
+        info.setup_s += t.elapsed().as_secs_f64();
+        Ok((Some(proj), Some(sel)))
+    }
+
+    /// A later system: Algorithm 2 with the recycled projector, brought to the current
+    /// `S` by the explicit updates (or recomputed: plain SRKS, a periodic refresh, an
+    /// invalid state). An updated projector that has drifted (a removal that nearly cuts
+    /// a part's interior loose makes its ΔS ill-conditioned) shows as CG that does not
+    /// converge: the attempt is capped at 4× the first system's iterations + 50, then
+    /// made again from the same start with the projector recomputed from `S`.
+    fn later_system(
+        &self,
+        x: &mut [f64],
+        x_start: &mut [f64],
+        ws: &mut CgWorkspace,
+        proj: &mut Projector,
+        first_iterations: usize,
+        info: &mut SolveInfo,
+    ) -> Result<(), SolveError> {
+        let (exec, params, op) = (self.exec, self.params, self.op);
+        let setup = Instant::now();
+        let refresh = params
+            .srks_refresh_every
+            .is_some_and(|e| proj.systems_since_refresh + 1 >= e.max(1));
+        let mut fresh = self.recycle == Recycle::Recompute || !proj.valid || refresh;
+        if fresh {
+            proj.recompute(exec, op);
+            info.recomputed_projector = self.recycle == Recycle::Explicit;
+        } else {
+            proj.systems_since_refresh += 1;
+        }
+        x_start.copy_from_slice(x);
+        let mut g = vec![0.0; x.len()];
+        loop {
+            if !proj.factor() && !fresh {
+                proj.recompute(exec, op);
+                proj.factor();
+                fresh = true;
+                info.recomputed_projector = true;
+            }
+            self.coarse_start(proj, x, &mut g);
+            info.setup_s += setup.elapsed().as_secs_f64();
+            let cap = match fresh {
+                true => params.max_iter,
+                false => params.max_iter.min(4 * first_iterations.max(1) + 50),
+            };
+            let hooks = Hooks {
+                correction: Some(&mut *proj),
+                ..Default::default()
+            };
+            match cg_core(
+                exec,
+                op,
+                self.precond,
+                self.b,
+                x,
+                ws,
+                self.tol_abs,
+                cap,
+                hooks,
+                info,
+            ) {
+                Err(SolveError::NoConvergence { .. } | SolveError::Breakdown { .. }) if !fresh => {
+                    x.copy_from_slice(x_start);
+                    proj.recompute(exec, op);
+                    fresh = true;
+                    info.recomputed_projector = true;
+                }
+                other => return other,
+            }
+        }
     }
 }
 
