@@ -183,14 +183,7 @@ impl Subdomain {
         let m = places.len();
         let mut w = vec![0.0; q * n_interface];
         let mut z = vec![0.0; q * q];
-        let interior: Vec<(usize, u32)> = places
-            .iter()
-            .enumerate()
-            .filter_map(|(a, p)| match *p {
-                Place::Interior { index, .. } => Some((a, index)),
-                Place::Interface { .. } => None,
-            })
-            .collect();
+        let interior = interior_entries(places);
         let dofs: Vec<u32> = interior.iter().map(|&(_, i)| i).collect();
         let mut y = vec![0.0; self.interior.len()];
         let mut vals = vec![0.0; dofs.len()];
@@ -239,14 +232,7 @@ impl Subdomain {
     /// entry outside the pattern.
     pub(super) fn apply_change(&mut self, places: &[Place], block: &[f64]) -> Result<(), DdError> {
         let m = places.len();
-        let interior: Vec<(usize, u32)> = places
-            .iter()
-            .enumerate()
-            .filter_map(|(a, p)| match *p {
-                Place::Interior { index, .. } => Some((a, index)),
-                Place::Interface { .. } => None,
-            })
-            .collect();
+        let interior = interior_entries(places);
         if interior.is_empty() {
             return Ok(());
         }
@@ -285,6 +271,18 @@ impl Subdomain {
         }
         Ok(())
     }
+}
+
+/// `(position in the change, interior index)` of the change's interior dofs.
+fn interior_entries(places: &[Place]) -> Vec<(usize, u32)> {
+    places
+        .iter()
+        .enumerate()
+        .filter_map(|(a, p)| match *p {
+            Place::Interior { index, .. } => Some((a, index)),
+            Place::Interface { .. } => None,
+        })
+        .collect()
 }
 
 /// The inverse of the `q × q` matrix `a` by Gauss–Jordan elimination with partial
