@@ -61,6 +61,80 @@ fn check_sizes(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) {
 /// ```
 #[track_caller]
 pub fn assemble(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> CsrMatrix {
+    assemble_selected(model, dofmap, intact, |_| true)
+}
+
+/// [`assemble`] restricted to the rows of the particles with `rows[p]`: the other rows
+/// are empty, so a process that holds some parts of a decomposition stores only their
+/// rows (with the same values, bit for bit, as the whole matrix's).
+///
+/// # Panics
+///
+/// As [`assemble`], and if `rows.len()` is not the number of particles.
+#[track_caller]
+pub fn assemble_rows(
+    model: &BeamModel,
+    dofmap: &DofMap,
+    intact: &[bool],
+    rows: &[bool],
+) -> CsrMatrix {
+    assert_eq!(
+        rows.len(),
+        model.n_particles(),
+        "rows must have one flag per particle"
+    );
+    assemble_selected(model, dofmap, intact, |p| rows[p])
+}
+
+/// The diagonal of [`assemble`]'s matrix, bit for bit, without the matrix.
+///
+/// # Panics
+///
+/// As [`assemble`].
+#[track_caller]
+pub fn stiffness_diagonal(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> Vec<f64> {
+    check_sizes(model, dofmap, intact);
+    let dofs = local_dofs(model.dim());
+    let dpp = dofs.len();
+    let mut diag = vec![0.0; dofmap.n_free];
+    for p in 0..model.n_particles() {
+        let block = particle_diagonal(model, p, intact);
+        for (r, &lr) in dofs.iter().enumerate() {
+            if let Some(f) = dofmap.free_index[p * dpp + r] {
+                diag[f as usize] = block[lr][lr];
+            }
+        }
+    }
+    diag
+}
+
+/// The diagonal block of particle `p`: the sum of its intact bonds' `p`–`p` blocks, in
+/// neighbour order.
+fn particle_diagonal(model: &BeamModel, p: usize, intact: &[bool]) -> [[f64; 6]; 6] {
+    let mut diag = [[0.0; 6]; 6];
+    for nb in model.neighbours(p) {
+        let b = nb.bond as usize;
+        if intact[b] {
+            let e = model.element(b);
+            let p_is_j = e.j as usize == p;
+            let kd = e.block3(p_is_j, p_is_j);
+            for r in 0..6 {
+                for c in 0..6 {
+                    diag[r][c] += kd[r][c];
+                }
+            }
+        }
+    }
+    diag
+}
+
+#[track_caller]
+fn assemble_selected(
+    model: &BeamModel,
+    dofmap: &DofMap,
+    intact: &[bool],
+    keep: impl Fn(usize) -> bool,
+) -> CsrMatrix {
     check_sizes(model, dofmap, intact);
     let dofs = local_dofs(model.dim());
     let dpp = dofs.len();
@@ -78,12 +152,16 @@ pub fn assemble(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> CsrMatri
     indptr.push(0usize);
     let mut nnz = 0usize;
     for p in 0..np {
-        let row_len = n_free_p[p]
-            + model
-                .neighbours(p)
-                .iter()
-                .map(|n| n_free_p[n.particle as usize])
-                .sum::<usize>();
+        let row_len = if keep(p) {
+            n_free_p[p]
+                + model
+                    .neighbours(p)
+                    .iter()
+                    .map(|n| n_free_p[n.particle as usize])
+                    .sum::<usize>()
+        } else {
+            0
+        };
         for _ in 0..n_free_p[p] {
             nnz += row_len;
             indptr.push(nnz);
@@ -94,23 +172,17 @@ pub fn assemble(model: &BeamModel, dofmap: &DofMap, intact: &[bool]) -> CsrMatri
     let mut blocks: Vec<[[f64; 6]; 6]> = Vec::new();
 
     for p in 0..np {
-        if n_free_p[p] == 0 {
+        if n_free_p[p] == 0 || !keep(p) {
             continue;
         }
         let nbrs = model.neighbours(p);
         blocks.clear();
-        let mut diag = [[0.0; 6]; 6];
+        let diag = particle_diagonal(model, p, intact);
         for nb in nbrs {
             let b = nb.bond as usize;
             if intact[b] {
                 let e = model.element(b);
                 let p_is_j = e.j as usize == p;
-                let kd = e.block3(p_is_j, p_is_j);
-                for r in 0..6 {
-                    for c in 0..6 {
-                        diag[r][c] += kd[r][c];
-                    }
-                }
                 blocks.push(e.block3(p_is_j, !p_is_j));
             } else {
                 blocks.push([[0.0; 6]; 6]);

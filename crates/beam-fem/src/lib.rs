@@ -85,7 +85,10 @@ pub mod element;
 pub mod model;
 pub mod section;
 
-pub use assembly::{assemble, bond_removal, element_forces, full_nnz, load_vector};
+pub use assembly::{
+    assemble, assemble_rows, bond_removal, element_forces, full_nnz, load_vector,
+    stiffness_diagonal,
+};
 pub use cholesky_updown::{CsrMatrix, SymBlock};
 pub use criterion::{
     BondKinematics, CriterionMode, KinematicSensitivity, PaperCriterion, bond_kinematics,

@@ -101,6 +101,41 @@ fn full_nnz_is_the_all_dof_pattern() {
 }
 
 #[test]
+fn selected_rows_and_the_diagonal_are_those_of_the_whole_matrix() {
+    for (dim, lattice) in [(2, generated(2, 7, 4)), (3, generated(3, 4, 5))] {
+        let model = BeamModel::new(&lattice, &material(0.4)).unwrap();
+        let dpp = model.dofs_per_particle();
+        let dofs = DofMap::new(lattice.len(), dim, &some_bc(lattice.len(), dpp)).unwrap();
+        let intact = broken(model.n_bonds(), 4);
+        let k = assemble(&model, &dofs, &intact);
+        let rows: Vec<bool> = (0..lattice.len()).map(|p| p % 3 == 1).collect();
+        let part = assemble_rows(&model, &dofs, &intact, &rows);
+        assert_eq!((part.nrows, part.ncols), (k.nrows, k.ncols));
+        let mut kept = 0;
+        for p in 0..lattice.len() {
+            for a in 0..dpp {
+                let Some(r) = dofs.free_index[p * dpp + a] else {
+                    continue;
+                };
+                let (whole, mine) = (k.row(r as usize), part.row(r as usize));
+                if rows[p] {
+                    assert_eq!(whole, mine, "row {r} of particle {p}");
+                    kept += 1;
+                } else {
+                    assert!(mine.0.is_empty(), "row {r} of unselected particle {p}");
+                }
+            }
+        }
+        assert!(kept > 0 && kept < k.nrows);
+        let diag = stiffness_diagonal(&model, &dofs, &intact);
+        let dense = dense_of(&k);
+        for (r, &d) in diag.iter().enumerate() {
+            assert_eq!(d.to_bits(), dense[r][r].to_bits(), "diagonal entry {r}");
+        }
+    }
+}
+
+#[test]
 fn removal_in_place_equals_reassembly() {
     for (dim, lattice) in [(2, generated(2, 8, 4)), (3, generated(3, 4, 5))] {
         let model = BeamModel::new(&lattice, &material(0.3)).unwrap();

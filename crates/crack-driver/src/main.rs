@@ -131,9 +131,10 @@ struct RunArgs {
     /// srks-adaptive, auto, or dd (domain decomposition into --parts parts).
     #[arg(long, default_value = "srks-explicit")]
     solver: String,
-    /// Parts of the domain decomposition of `--solver dd` (METIS k-way).
-    #[arg(long, default_value_t = 2)]
-    parts: usize,
+    /// Parts of the domain decomposition of `--solver dd` (METIS k-way) [default: 2, or
+    /// the number of MPI ranks under mpirun].
+    #[arg(long)]
+    parts: Option<usize>,
     /// elastic-prediction or monotonic.
     #[arg(long)]
     algorithm: Option<String>,
@@ -358,15 +359,72 @@ fn plot_sweep(
 /// `crack run`: the configuration with the command line's loading overrides, the run
 /// options, the run and its summary.
 fn run(args: RunArgs) -> anyhow::Result<()> {
+    let ranks = mpi_launch::ranks();
+    if ranks > 1 {
+        return mpi_launch::run(args, ranks);
+    }
     let (json, quiet) = (args.json, args.quiet);
     init_logging(quiet || json);
     let config = run_config(&args)?;
-    let options = run_options(args)?;
+    let options = run_options(args, 1)?;
     let summary = crack_driver::run::run(&config, &options)?;
     if json || !quiet {
         print_json(&summary, json)?;
     }
     Ok(())
+}
+
+/// `crack run` started by `mpirun` on several ranks.
+mod mpi_launch {
+    use super::RunArgs;
+
+    /// The ranks `mpirun` started (its environment; 1 without it).
+    pub(super) fn ranks() -> usize {
+        ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"]
+            .iter()
+            .find_map(|v| std::env::var(v).ok()?.parse().ok())
+            .unwrap_or(1)
+    }
+
+    /// Every rank runs the decomposed solver on its parts; rank 0 writes the file and the
+    /// summary. An error on any rank ends them all with its message (`MPI_Abort`).
+    #[cfg(feature = "mpi")]
+    pub(super) fn run(args: RunArgs, ranks: usize) -> anyhow::Result<()> {
+        use std::rc::Rc;
+
+        use crack_driver::mpi_exchange::MpiExchange;
+        use krylov_recycle::dd::Exchange;
+
+        use super::{error_chain, init_logging, print_json, run_config, run_options};
+
+        let Some(universe) = mpi::initialize() else {
+            anyhow::bail!("MPI could not be initialised on one of {ranks} ranks");
+        };
+        let exchange = Rc::new(MpiExchange::new(universe.world()));
+        let root = exchange.rank() == 0;
+        let (json, quiet) = (args.json, args.quiet);
+        init_logging(quiet || json || !root);
+        let outcome = run_config(&args).and_then(|config| {
+            let mut options = run_options(args, exchange.ranks())?;
+            options.progress &= root;
+            options.quiet |= !root;
+            let shared: Rc<dyn Exchange> = exchange.clone();
+            Ok(crack_driver::run::run_on(&config, &options, shared)?)
+        });
+        match outcome {
+            Ok(summary) if root && (json || !quiet) => print_json(&summary, json),
+            Ok(_) => Ok(()),
+            Err(e) => exchange.abort(&format!("error: {}", error_chain(&e)), 1),
+        }
+    }
+
+    #[cfg(not(feature = "mpi"))]
+    pub(super) fn run(_args: RunArgs, ranks: usize) -> anyhow::Result<()> {
+        anyhow::bail!(
+            "crack was started on {ranks} MPI ranks, but this build has no MPI: build it \
+             with `cargo build --release -p crack-driver --features mpi`"
+        )
+    }
 }
 
 /// The problem of `crack run` with `--algorithm`, `--max-steps`, `--force-drop`,
@@ -400,9 +458,10 @@ fn run_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
 }
 
 /// The run options of `crack run`: solver, ordering, output (or the resumed file).
-fn run_options(args: RunArgs) -> anyhow::Result<RunOptions> {
+fn run_options(args: RunArgs, ranks: usize) -> anyhow::Result<RunOptions> {
     let solver: SolverChoice = args.solver.parse()?;
-    if solver.decomposed && args.parts == 0 {
+    let parts = args.parts.unwrap_or(ranks.max(2));
+    if solver.decomposed && parts == 0 {
         anyhow::bail!("--parts must be at least 1");
     }
     if solver.decomposed && args.certify {
@@ -427,7 +486,7 @@ fn run_options(args: RunArgs) -> anyhow::Result<RunOptions> {
     let (json, quiet) = (args.json, args.quiet);
     Ok(RunOptions {
         solver,
-        parts: args.parts,
+        parts,
         xi: args.xi,
         delta: args.delta,
         tol: args.tol,

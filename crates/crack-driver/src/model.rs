@@ -13,6 +13,7 @@ use std::time::Instant;
 use beam_fem::{
     BeamModel, BreakingCriterion, CriterionMode, DofMap, Material, PaperCriterion, Prescribed,
 };
+use krylov_recycle::cholesky_updown::partition::GroupGraph;
 use krylov_recycle::{CsrMatrix, SymBlock};
 use lattice_mesh::{Bond, BoxSpec, Lattice};
 use rayon::prelude::*;
@@ -157,6 +158,66 @@ impl Problem {
     /// Free-dof stiffness of the bonds marked intact.
     pub fn stiffness(&self, intact: &[bool]) -> CsrMatrix {
         beam_fem::assemble(&self.model, &self.dofmap, intact)
+    }
+
+    /// [`Problem::stiffness`] with only the rows of the particles with `rows[p]` filled.
+    pub fn stiffness_rows(&self, intact: &[bool], rows: &[bool]) -> CsrMatrix {
+        beam_fem::assemble_rows(&self.model, &self.dofmap, intact, rows)
+    }
+
+    /// The diagonal of [`Problem::stiffness`], without the matrix.
+    pub fn stiffness_diagonal(&self, intact: &[bool]) -> Vec<f64> {
+        beam_fem::stiffness_diagonal(&self.model, &self.dofmap, intact)
+    }
+
+    /// Entries of [`Problem::stiffness`] (both triangles), without the matrix.
+    pub fn stiffness_nnz(&self) -> usize {
+        let dpp = self.dofmap.dofs_per_particle;
+        let free = |p: usize| {
+            self.dofmap.free_index[p * dpp..(p + 1) * dpp]
+                .iter()
+                .flatten()
+                .count()
+        };
+        (0..self.lattice.len())
+            .map(|p| {
+                let row: usize = self
+                    .model
+                    .neighbours(p)
+                    .iter()
+                    .map(|n| free(n.particle as usize))
+                    .sum();
+                free(p) * (free(p) + row)
+            })
+            .sum()
+    }
+
+    /// The particle graph on the free dofs: one group per particle with free dofs (its
+    /// free dofs, consecutive), the bonds (intact or not: the pattern of `K`) as edges.
+    /// It is the graph a decomposition is made on without the matrix.
+    pub fn particle_graph(&self) -> GroupGraph {
+        let dpp = self.dofmap.dofs_per_particle;
+        let mut start = Vec::new();
+        let mut group_of = vec![u32::MAX; self.lattice.len()];
+        for p in 0..self.lattice.len() {
+            let first = self.dofmap.free_index[p * dpp..(p + 1) * dpp]
+                .iter()
+                .flatten()
+                .next();
+            if let Some(&f) = first {
+                group_of[p] = start.len() as u32;
+                start.push(f as usize);
+            }
+        }
+        start.push(self.dofmap.n_free);
+        let edges: Vec<(u32, u32)> = self
+            .lattice
+            .bonds
+            .iter()
+            .map(|b| (group_of[b.i as usize], group_of[b.j as usize]))
+            .filter(|&(a, b)| a != u32::MAX && b != u32::MAX)
+            .collect();
+        GroupGraph::new(start, &edges).expect("free dofs are numbered particle by particle")
     }
 
     /// The unit elastic load f^el = −K_fp u_p of the intact bonds.

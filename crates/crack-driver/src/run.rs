@@ -36,9 +36,11 @@ mod simulation;
 mod state;
 
 use std::path::PathBuf;
+use std::rc::Rc;
 use std::str::FromStr;
 use std::time::Instant;
 
+use krylov_recycle::dd::{Exchange, SingleProcess};
 use krylov_recycle::{CsrMatrix, FillOrdering, Params, Strategy};
 use serde::Serialize;
 
@@ -308,8 +310,16 @@ pub struct RunSummary {
     pub precond_nnz: usize,
     /// Entries of the free-dof stiffness K (both triangles).
     pub nnz_k: usize,
-    /// Peak resident memory of the process (MiB; Linux `VmHWM`, `null` elsewhere).
+    /// Peak resident memory of the process (MiB; Linux `VmHWM`, `null` elsewhere); on
+    /// MPI ranks, that of rank 0.
     pub peak_rss_mib: Option<f64>,
+    /// Peak address space of the process (MiB; Linux `VmPeak`), what an address-space
+    /// limit (`ulimit -v`) must leave room for.
+    pub peak_vm_mib: Option<f64>,
+    /// MPI ranks of the run (1 for one process).
+    pub ranks: usize,
+    /// Peak resident memory of every rank (MiB), for a run on more than one rank.
+    pub rank_peak_rss_mib: Vec<f64>,
     pub out: String,
 }
 
@@ -413,7 +423,23 @@ impl Serialize for RunStatus {
 /// Unwritable output (before any computation), invalid problem, a solver failure, an
 /// I/O error while checkpointing, a result file that cannot be resumed.
 pub fn run(config: &RunConfig, options: &RunOptions) -> Result<RunSummary, DriverError> {
-    simulation::run(config, options)
+    simulation::run(config, options, Rc::new(SingleProcess))
+}
+
+/// [`run`] on the ranks of `exchange` (an MPI run: every rank calls it with the same
+/// configuration and options). The solver must be `dd`: each rank holds the rows of its
+/// parts, every rank takes the same breaks, and rank 0 alone writes the result file.
+///
+/// # Errors
+/// As [`run`], and [`DriverError::InvalidOptions`] for a sequence solver on several
+/// ranks or a resumed run whose rank count differs. An error on one rank may leave the
+/// others waiting in a collective: the caller ends them all (`MPI_Abort`).
+pub fn run_on(
+    config: &RunConfig,
+    options: &RunOptions,
+    exchange: Rc<dyn Exchange>,
+) -> Result<RunSummary, DriverError> {
+    simulation::run(config, options, exchange)
 }
 
 fn algorithm_name(a: Algorithm) -> &'static str {

@@ -1,16 +1,24 @@
 //! The decomposed solver on 1, 2 and 4 MPI ranks (`mpirun`, loopback only): the same
 //! solutions as a direct solve, bitwise the same from run to run, and one failed rank
-//! ends them all with its message. Needs the `mpi` feature and OpenMPI
-//! (`cargo xtask deps`); `cargo xtask test` runs it.
+//! ends them all with its message; `crack run --solver dd` on 2 and 4 ranks breaks the
+//! bonds of `direct`, resumes, and ends every rank on an error. Needs the `mpi` feature
+//! and OpenMPI (`cargo xtask deps`); `cargo xtask test` runs it.
 #![cfg(feature = "mpi")]
 
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use crack_driver::results::{StepRecord, read_results};
+
 fn mpirun(np: usize, args: &[&str]) -> Output {
+    mpirun_bin(np, env!("CARGO_BIN_EXE_dd-check"), args)
+}
+
+fn mpirun_bin(np: usize, bin: &str, args: &[&str]) -> Output {
     Command::new("mpirun")
         .args(["--oversubscribe", "--mca", "btl", "self,vader"])
         .args(["--mca", "oob_tcp_if_include", "lo"])
-        .args(["-np", &np.to_string(), env!("CARGO_BIN_EXE_dd-check")])
+        .args(["-np", &np.to_string(), bin])
         .args(args)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
@@ -61,4 +69,152 @@ fn one_failed_rank_ends_every_rank_with_its_message() {
         err.contains("rank 1: dd-check: system 2: failing on purpose"),
         "{err}"
     );
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crack-mpi-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// `crack run` on `np` ranks (a plain process for `np = 0`), which must succeed.
+fn crack(np: usize, args: &[&str], out: &Path) -> Vec<StepRecord> {
+    let out_arg = ["--out", out.to_str().unwrap(), "--quiet"];
+    let all: Vec<&str> = args.iter().chain(&out_arg).copied().collect();
+    let result = match np {
+        0 => Command::new(env!("CARGO_BIN_EXE_crack"))
+            .args(&all)
+            .output()
+            .unwrap(),
+        np => mpirun_bin(np, env!("CARGO_BIN_EXE_crack"), &all),
+    };
+    assert!(
+        result.status.success(),
+        "np {np} {args:?}: {}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    read_results(out).unwrap().2
+}
+
+fn bonds(steps: &[StepRecord]) -> Vec<u32> {
+    steps.iter().map(|s| s.broken_bond).collect()
+}
+
+#[test]
+fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
+    let p0 = ["run", "--problem", "p0"];
+    let reference = crack(
+        0,
+        &[&p0[..], &["--solver", "direct"]].concat(),
+        &tmp("p0-direct.h5"),
+    );
+    assert!(reference.len() > 100, "P0 runs to failure");
+    // At tol 1e-8 a late force (5 % of the peak) is off by 1.4e-6: the systems near
+    // failure are ill-conditioned, so the runs solve to 1e-10.
+    let dd = [
+        &p0[..],
+        &["--solver", "dd", "--parts", "4", "--tol", "1e-10"],
+    ]
+    .concat();
+    for np in [2, 4] {
+        let steps = crack(np, &dd, &tmp(&format!("p0-dd-{np}.h5")));
+        assert_eq!(bonds(&steps), bonds(&reference), "np {np}");
+        for (i, (s, r)) in steps.iter().zip(&reference).enumerate() {
+            let rel = (s.force - r.force).abs() / r.force.abs();
+            assert!(rel <= 1e-6, "np {np}, system {i}: force off by {rel:e}");
+            assert!(
+                s.rel_residual <= 1e-8,
+                "np {np}, system {i}: {}",
+                s.rel_residual
+            );
+        }
+        let again = crack(np, &dd, &tmp(&format!("p0-dd-{np}-again.h5")));
+        for (i, (a, b)) in steps.iter().zip(&again).enumerate() {
+            assert_eq!(a.force.to_bits(), b.force.to_bits(), "np {np}, system {i}");
+            assert_eq!(a.iterations, b.iterations, "np {np}, system {i}");
+        }
+    }
+}
+
+#[test]
+fn a_run_on_ranks_resumes_on_as_many_ranks() {
+    let pb = [
+        "run",
+        "--problem",
+        "pb",
+        "--cells",
+        "5,5,5",
+        "--solver",
+        "dd",
+    ];
+    let pb = [
+        &pb[..],
+        &["--parts", "3", "--checkpoint-every", "10", "--tol", "1e-10"],
+    ]
+    .concat();
+    let whole = crack(
+        2,
+        &[&pb[..], &["--max-steps", "60"]].concat(),
+        &tmp("pb-whole.h5"),
+    );
+    let cut = tmp("pb-cut.h5");
+    let first = crack(2, &[&pb[..], &["--max-steps", "25"]].concat(), &cut);
+    assert_eq!(first.len(), 25);
+    let cut_arg = cut.to_str().unwrap();
+    let wrong = mpirun_bin(
+        4,
+        env!("CARGO_BIN_EXE_crack"),
+        &["run", "--resume", cut_arg, "--max-steps", "60"],
+    );
+    assert!(!wrong.status.success());
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert!(
+        err.contains("made on 2 rank(s) and is resumed on 4"),
+        "{err}"
+    );
+    let resumed = crack(2, &["run", "--resume", cut_arg, "--max-steps", "60"], &cut);
+    assert_eq!(bonds(&resumed), bonds(&whole));
+    for (i, (s, r)) in resumed.iter().zip(&whole).enumerate() {
+        let rel = (s.force - r.force).abs() / r.force.abs();
+        assert!(rel <= 1e-6, "system {i}: force off by {rel:e}");
+    }
+}
+
+#[test]
+fn an_error_on_one_rank_ends_the_run_with_its_message() {
+    let out = mpirun_bin(
+        2,
+        env!("CARGO_BIN_EXE_crack"),
+        &[
+            "run",
+            "--problem",
+            "p0",
+            "--solver",
+            "dd",
+            "--out",
+            "/nonexistent-dir/x.h5",
+        ],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("rank 0: error: output /nonexistent-dir/x.h5"),
+        "{err}"
+    );
+    let seq = mpirun_bin(
+        2,
+        env!("CARGO_BIN_EXE_crack"),
+        &[
+            "run",
+            "--problem",
+            "p0",
+            "--solver",
+            "pcg",
+            "--out",
+            "/tmp/never.h5",
+        ],
+    );
+    assert!(!seq.status.success());
+    let err = String::from_utf8_lossy(&seq.stderr);
+    assert!(err.contains("needs --solver dd, not pcg"), "{err}");
 }

@@ -1,9 +1,13 @@
 //! What solves a run's systems: the sequence solver of one strategy, or the decomposed
 //! solver (`--solver dd`: [`krylov_recycle::dd`], primal Schur complement on METIS
-//! parts, Neumann–Neumann from the bonds of `K⁰`, SRKS on the interface) in one process.
+//! parts of the particle graph, Neumann–Neumann from the bonds of `K⁰`, SRKS on the
+//! interface) in one process or on the ranks of an MPI run, each of which assembles only
+//! the rows of its own parts.
+
+use std::rc::Rc;
 
 use krylov_recycle::cholesky_updown::ordering::Analysis;
-use krylov_recycle::dd::{DdSolver, Decomposition};
+use krylov_recycle::dd::{DdSolver, Decomposition, Exchange};
 use krylov_recycle::{
     Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
 };
@@ -14,52 +18,41 @@ use crate::model::Problem;
 /// The solver of a run.
 pub(super) enum Engine {
     Sequence(Box<SequenceSolver>),
-    Decomposed(Box<Decomposed>),
+    Decomposed(Box<DdSolver>),
 }
 
-/// The decomposed solver, built at the first solve.
-pub(super) struct Decomposed {
-    parts: usize,
-    params: Params,
-    /// The bonds' stiffness blocks on the free dofs (`K⁰ = Σ`), for Neumann–Neumann.
-    elements: Vec<SymBlock>,
-    solver: Option<DdSolver>,
+/// The decomposed solver's set-up: its part count and the ranks it runs on.
+pub(super) struct DecomposedSetup {
+    pub parts: usize,
+    pub exchange: Rc<dyn Exchange>,
 }
 
 impl Engine {
-    /// The sequence solver with `params`, or with `parts` the decomposed one whose
-    /// interface method is `params.strategy`.
+    /// The sequence solver with `params`, or with `decomposed` the decomposed one whose
+    /// interface method is `params.strategy`, built here on `K⁰`.
     pub fn new(
         params: Params,
-        parts: Option<usize>,
+        decomposed: Option<DecomposedSetup>,
         problem: &Problem,
     ) -> Result<Self, DriverError> {
-        match parts {
+        match decomposed {
             None => Ok(Self::Sequence(Box::new(SequenceSolver::new(params)?))),
-            Some(parts) => {
+            Some(setup) => {
                 params.validate()?;
-                let elements = (0..problem.lattice.bonds.len())
-                    .map(|b| {
-                        let mut e = problem.removal(b);
-                        e.block.iter_mut().for_each(|x| *x = -*x);
-                        e
-                    })
-                    .filter(|e| !e.dofs.is_empty())
-                    .collect();
-                Ok(Self::Decomposed(Box::new(Decomposed {
-                    parts,
-                    params,
-                    elements,
-                    solver: None,
-                })))
+                Ok(Self::Decomposed(Box::new(decomposed_solver(
+                    params, setup, problem,
+                )?)))
             }
         }
     }
 
-    /// Solves `K u = f` after the changes `change` since the last solve.
+    /// Solves `K u = f` after the changes `change` since the last solve. `k` is the
+    /// current matrix, which only the sequence solver reads (the decomposed one holds its
+    /// parts' rows and follows the changes); under several ranks `f` and `u` are whole
+    /// on every rank.
     pub fn solve(
         &mut self,
-        k: &CsrMatrix,
+        k: Option<&CsrMatrix>,
         f: &[f64],
         change: Option<&[SymBlock]>,
         u: &mut [f64],
@@ -67,10 +60,11 @@ impl Engine {
     ) -> Result<SolveInfo, DriverError> {
         match self {
             Self::Sequence(s) => s
-                .solve(k, f, change, u)
+                .solve(sequence_matrix(k), f, change, u)
                 .map_err(DriverError::solver(context)),
-            Self::Decomposed(d) => d
-                .solve(k, f, change, u)
+            Self::Decomposed(dd) => dd
+                .apply_changes(change.unwrap_or_default())
+                .and_then(|()| dd.solve_global(f, u))
                 .map_err(DriverError::decomposed(context)),
         }
     }
@@ -79,7 +73,7 @@ impl Engine {
     /// (refused up front by the options).
     pub fn solve_certified(
         &mut self,
-        k: &CsrMatrix,
+        k: Option<&CsrMatrix>,
         f: &[f64],
         change: Option<&[SymBlock]>,
         u: &mut [f64],
@@ -88,7 +82,7 @@ impl Engine {
     ) -> Result<SolveInfo, DriverError> {
         match self {
             Self::Sequence(s) => s
-                .solve_certified(k, f, change, u, accept)
+                .solve_certified(sequence_matrix(k), f, change, u, accept)
                 .map_err(DriverError::solver(context)),
             Self::Decomposed(_) => Err(DriverError::InvalidOptions(
                 "--certify needs one of the sequence solvers, not dd".into(),
@@ -101,12 +95,12 @@ impl Engine {
     /// follow the pins as explicit changes.
     pub fn rebuild_preconditioner(
         &mut self,
-        k: &CsrMatrix,
+        k: Option<&CsrMatrix>,
         context: String,
     ) -> Result<(), DriverError> {
         match self {
             Self::Sequence(s) => s
-                .rebuild_preconditioner(k)
+                .rebuild_preconditioner(sequence_matrix(k))
                 .map_err(DriverError::solver(context)),
             Self::Decomposed(_) => Ok(()),
         }
@@ -132,35 +126,64 @@ impl Engine {
     }
 }
 
-impl Decomposed {
-    fn solve(
-        &mut self,
-        k: &CsrMatrix,
-        f: &[f64],
-        change: Option<&[SymBlock]>,
-        u: &mut [f64],
-    ) -> Result<SolveInfo, krylov_recycle::dd::DdError> {
-        let dd = match self.solver.as_mut() {
-            Some(dd) => {
-                dd.apply_changes(change.unwrap_or_default())?;
-                dd
-            }
-            None => {
-                let d = Decomposition::metis(k, self.parts)?;
-                let dd = DdSolver::from_elements(k, &self.elements, d, self.params.clone())?;
-                self.elements = Vec::new();
-                let st = dd.stats();
-                tracing::info!(
-                    parts = self.parts,
-                    interface = st.interface,
-                    interior_dofs = ?st.interior_dofs,
-                    factor_entries = ?st.factor_entries,
-                    neumann_entries = ?st.neumann_entries,
-                    "decomposed"
-                );
-                self.solver.insert(dd)
-            }
-        };
-        dd.solve_global(f, u)
+/// The matrix of a sequence solver's run, which keeps `K` (only decomposed runs do not).
+fn sequence_matrix(k: Option<&CsrMatrix>) -> &CsrMatrix {
+    k.expect("a run of a sequence solver keeps its matrix")
+}
+
+/// The decomposed solver of `K⁰` on this rank: METIS parts of the particle graph, the
+/// rows of the particles of this rank's parts assembled (no rank holds the whole `K`),
+/// and the bonds touching them as the elements of Neumann–Neumann.
+fn decomposed_solver(
+    params: Params,
+    setup: DecomposedSetup,
+    problem: &Problem,
+) -> Result<DdSolver, DriverError> {
+    let DecomposedSetup { parts, exchange } = setup;
+    let (rank, ranks) = (exchange.rank(), exchange.ranks());
+    if parts < ranks {
+        return Err(DriverError::InvalidOptions(format!(
+            "--parts {parts} for {ranks} ranks: every rank needs a part (--parts {ranks} or more)"
+        )));
     }
+    let graph = problem.particle_graph();
+    let d = Decomposition::metis_groups(&graph, parts)
+        .map_err(DriverError::decomposed("partitioning the particle graph"))?;
+    let dpp = problem.dofmap.dofs_per_particle;
+    let held: Vec<bool> = (0..problem.lattice.len())
+        .map(|p| {
+            problem.dofmap.free_index[p * dpp..(p + 1) * dpp]
+                .iter()
+                .flatten()
+                .any(|&f| d.rank_of_part(d.part[f as usize] as usize, ranks) == rank)
+        })
+        .collect();
+    let intact = vec![true; problem.lattice.bonds.len()];
+    let k_rows = problem.stiffness_rows(&intact, &held);
+    let elements: Vec<SymBlock> = problem
+        .lattice
+        .bonds
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| held[b.i as usize] || held[b.j as usize])
+        .map(|(b, _)| {
+            let mut e = problem.removal(b);
+            e.block.iter_mut().for_each(|x| *x = -*x);
+            e
+        })
+        .filter(|e| !e.dofs.is_empty())
+        .collect();
+    let dd = DdSolver::new(&k_rows, d, Some(&elements), Box::new(exchange), params)
+        .map_err(DriverError::decomposed("setting up the decomposed solver"))?;
+    let st = dd.stats();
+    tracing::info!(
+        rank,
+        parts,
+        interface = st.interface,
+        interior_dofs = ?st.interior_dofs,
+        factor_entries = ?st.factor_entries,
+        neumann_entries = ?st.neumann_entries,
+        "decomposed"
+    );
+    Ok(dd)
 }

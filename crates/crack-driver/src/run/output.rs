@@ -13,8 +13,19 @@ use crate::results::{FinalState, MeshData, RunMeta};
 
 /// The process's peak resident set size, from `/proc/self/status` (Linux only).
 pub(super) fn peak_rss_mib() -> Option<f64> {
+    status_mib("VmHWM:")
+}
+
+/// Peak address space of this process (MiB, Linux `VmPeak`): what counts against an
+/// address-space limit (`ulimit -v`, `prlimit --as`).
+pub(super) fn peak_vm_mib() -> Option<f64> {
+    status_mib("VmPeak:")
+}
+
+/// A `kB` field of `/proc/self/status`, in MiB.
+fn status_mib(field: &str) -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
     let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib / 1024.0)
 }

@@ -17,12 +17,16 @@
 
 use std::time::Instant;
 
+use std::rc::Rc;
+
 use indicatif::ProgressBar;
+use krylov_recycle::dd::Exchange;
 use krylov_recycle::{Certificate, FillOrdering, Params, SolveInfo, Strategy, auto::Decision};
 
-use super::engine::Engine;
+use super::engine::{DecomposedSetup, Engine};
 use super::output::{
-    check_writable, dump_system, final_state, mesh_data, peak_rss_mib, run_meta, start_dump,
+    check_writable, dump_system, final_state, mesh_data, peak_rss_mib, peak_vm_mib, run_meta,
+    start_dump,
 };
 use super::state::State;
 use super::{RunOptions, RunStatus, RunSummary, algorithm_name};
@@ -30,7 +34,7 @@ use crate::certify::Certifier;
 use crate::config::{Algorithm, RunConfig};
 use crate::error::DriverError;
 use crate::model::Problem;
-use crate::results::{ResultWriter, ResumeState, StepRecord};
+use crate::results::{ResultWriter, ResumeState, StepRecord, read_results};
 
 /// The settings a run starts from, before the problem is built.
 pub(super) struct Setup {
@@ -42,6 +46,9 @@ pub(super) struct Setup {
     parts: Option<usize>,
     /// The open result file of a resumed run.
     writer: Option<ResultWriter>,
+    /// The ranks of the run (one process: [`krylov_recycle::dd::SingleProcess`]); rank 0
+    /// writes the result file.
+    exchange: Rc<dyn Exchange>,
     /// The steps stored by an earlier invocation (empty for a new run).
     done_steps: Vec<StepRecord>,
 }
@@ -57,9 +64,13 @@ pub(super) enum Start {
 impl Setup {
     /// The configuration and solver settings of a new run, or of the run stored in
     /// `options.out` when resuming (the stored ones, not those of this command line).
-    pub(super) fn resolve(config: &RunConfig, options: &RunOptions) -> Result<Start, DriverError> {
+    pub(super) fn resolve(
+        config: &RunConfig,
+        options: &RunOptions,
+        exchange: Rc<dyn Exchange>,
+    ) -> Result<Start, DriverError> {
         let setup = if options.resume {
-            match Self::resume(options)? {
+            match Self::resume(options, exchange)? {
                 Start::Ready(s) => *s,
                 finished @ Start::Finished(_) => return Ok(finished),
             }
@@ -70,11 +81,24 @@ impl Setup {
                 solver_name: options.solver.name().to_string(),
                 parts: options.solver.decomposed.then_some(options.parts),
                 writer: None,
+                exchange,
                 done_steps: Vec::new(),
             }
         };
         // Before any mesh work: a bad --tol, --xi or --delta is reported by its name.
         setup.params.validate()?;
+        let ranks = setup.exchange.ranks();
+        if ranks > 1 && setup.parts.is_none() {
+            return Err(DriverError::InvalidOptions(format!(
+                "a run on {ranks} MPI ranks needs --solver dd, not {}",
+                setup.solver_name
+            )));
+        }
+        if setup.parts.is_some() && options.dump_systems.is_some() {
+            return Err(DriverError::InvalidOptions(
+                "--dump-systems needs a sequence solver: dd holds no global matrix".into(),
+            ));
+        }
         if options.certify && setup.config.loading.algorithm != Algorithm::ElasticPrediction {
             return Err(DriverError::InvalidOptions(
                 "--certify needs the elastic-prediction algorithm".into(),
@@ -86,24 +110,37 @@ impl Setup {
                 "--certify-load-tol = {tol} must be a positive number"
             )));
         }
-        if setup.writer.is_none() {
+        if setup.writer.is_none() && setup.exchange.rank() == 0 && !options.resume {
             check_writable(&options.out)?;
         }
         Ok(Start::Ready(Box::new(setup)))
     }
 
-    /// Opens the result file of a run to continue.
-    fn resume(options: &RunOptions) -> Result<Start, DriverError> {
+    /// Opens the result file of a run to continue (rank 0; the other ranks of an MPI run
+    /// only read it).
+    fn resume(options: &RunOptions, exchange: Rc<dyn Exchange>) -> Result<Start, DriverError> {
         let path = &options.out;
         let stored_run = |reason: String| DriverError::StoredRun {
             path: path.clone(),
             reason,
         };
-        let (writer, resumed) =
-            ResultWriter::resume(path).map_err(|source| DriverError::Resume {
-                path: path.clone(),
-                source,
-            })?;
+        let resume_error = |source| DriverError::Resume {
+            path: path.clone(),
+            source,
+        };
+        let (writer, resumed) = if exchange.rank() == 0 {
+            let (w, r) = ResultWriter::resume(path).map_err(resume_error)?;
+            (Some(w), r)
+        } else {
+            let (meta, mesh, steps, final_state) = read_results(path).map_err(resume_error)?;
+            let r = ResumeState {
+                meta,
+                mesh,
+                steps,
+                final_state,
+            };
+            (None, r)
+        };
         let mut config: RunConfig = toml::from_str(&resumed.meta.config_toml)
             .map_err(|e| stored_run(format!("stored configuration unreadable: {e}")))?;
         if let Some(m) = options.max_steps_override {
@@ -140,6 +177,14 @@ impl Setup {
             ),
             false => None,
         };
+        let stored_ranks: usize = extra("ranks").and_then(|r| r.parse().ok()).unwrap_or(1);
+        if decomposed && stored_ranks != exchange.ranks() {
+            return Err(stored_run(format!(
+                "the run was made on {stored_ranks} rank(s) and is resumed on {}: resume it \
+                 on as many (mpirun -np {stored_ranks}), which gives the same bits",
+                exchange.ranks()
+            )));
+        }
         params.xi = meta.xi;
         params.delta = meta.delta;
         if let Some(t) = extra("tol").and_then(|t| t.parse().ok()) {
@@ -153,7 +198,8 @@ impl Setup {
             params,
             solver_name: meta.solver.clone(),
             parts,
-            writer: Some(writer),
+            writer,
+            exchange,
             done_steps: resumed.steps,
         })))
     }
@@ -206,7 +252,9 @@ pub(super) struct Simulation<'a> {
     problem: Problem,
     state: State,
     solver: Engine,
-    writer: ResultWriter,
+    /// The result file; `None` on the ranks of an MPI run other than 0.
+    writer: Option<ResultWriter>,
+    exchange: Rc<dyn Exchange>,
     solver_name: String,
     strategy_used: Strategy,
     certifier: Option<Certifier>,
@@ -249,24 +297,30 @@ impl<'a> Simulation<'a> {
             solver_name,
             parts,
             writer,
+            exchange,
             done_steps,
         } = setup;
         let problem = Problem::build(&config)?;
-        let state = State::new(&problem);
+        let state = State::new(&problem, parts.is_none());
         let mut meta = run_meta(&problem, options);
+        if parts.is_some() {
+            meta.extra
+                .push(("ranks".into(), exchange.ranks().to_string()));
+        }
         let auto_analysis = if params.strategy == Strategy::Auto {
             choose_auto(&state, &mut params, &mut meta.extra).analysis
         } else {
             None
         };
         let writer = match writer {
-            Some(w) => w,
-            None => ResultWriter::create(
+            Some(w) => Some(w),
+            None if exchange.rank() == 0 && !options.resume => Some(ResultWriter::create(
                 &options.out,
                 &meta,
                 &mesh_data(&problem),
                 options.checkpoint_every.max(1),
-            )?,
+            )?),
+            None => None,
         };
         if let Some(dir) = &options.dump_systems {
             start_dump(dir, &problem)?;
@@ -284,7 +338,11 @@ impl<'a> Simulation<'a> {
         let certifier = options
             .certify
             .then(|| Certifier::new(&problem, options.certify_load_tol));
-        let mut solver = Engine::new(params, parts, &problem)?;
+        let decomposed = parts.map(|parts| DecomposedSetup {
+            parts,
+            exchange: exchange.clone(),
+        });
+        let mut solver = Engine::new(params, decomposed, &problem)?;
         if let Some(a) = auto_analysis {
             solver.reuse_analysis(a);
         }
@@ -312,6 +370,7 @@ impl<'a> Simulation<'a> {
             state,
             solver,
             writer,
+            exchange,
             solver_name,
             strategy_used,
             certifier,
@@ -336,9 +395,9 @@ impl<'a> Simulation<'a> {
         let done = &self.done_steps;
         let state = &mut self.state;
         let f = self.problem.load(&state.intact);
-        let info = self
-            .solver
-            .solve(&state.k, &f, None, &mut self.u, "solving system 0")?;
+        let info =
+            self.solver
+                .solve(state.k.as_ref(), &f, None, &mut self.u, "solving system 0")?;
         self.totals.add(&info, true);
         // The counts are those of the whole file: the stored solves, not the replay's.
         self.totals.iterations = done.iter().map(|s| u64::from(s.iterations)).sum();
@@ -362,7 +421,8 @@ impl<'a> Simulation<'a> {
                     state.ensure_load(&self.problem);
                     let f = state.load.as_deref().expect("filled above");
                     let context = format!("replaying system {}", k + 1);
-                    self.solver.solve(&state.k, f, None, &mut self.u, context)?;
+                    let k = state.k.as_ref();
+                    self.solver.solve(k, f, None, &mut self.u, context)?;
                     state.pending.clear();
                 }
             }
@@ -430,21 +490,30 @@ impl<'a> Simulation<'a> {
         state.ensure_load(&self.problem);
         let f = state.load.as_deref().expect("filled above");
         let change = (steps > 0).then_some(state.pending.as_slice());
-        if let Some(dir) = &self.options.dump_systems {
-            dump_system(dir, steps, &state.k, change, f)?;
+        if let (Some(dir), Some(k)) = (&self.options.dump_systems, &state.k) {
+            dump_system(dir, steps, k, change, f)?;
         }
         let info = match self.certifier.as_mut() {
             Some(c) => {
-                c.refresh(&self.problem, &state.k);
+                if let Some(k) = &state.k {
+                    c.refresh(&self.problem, k);
+                }
                 let (problem, intact) = (&self.problem, &state.intact);
                 let mut accept = |cert: &Certificate<'_>| c.accepts(problem, intact, cert);
                 let context = format!("solving system {steps}");
-                self.solver
-                    .solve_certified(&state.k, f, change, &mut self.u, &mut accept, context)
+                self.solver.solve_certified(
+                    state.k.as_ref(),
+                    f,
+                    change,
+                    &mut self.u,
+                    &mut accept,
+                    context,
+                )
             }
             None => {
                 let context = format!("solving system {steps}");
-                self.solver.solve(&state.k, f, change, &mut self.u, context)
+                self.solver
+                    .solve(state.k.as_ref(), f, change, &mut self.u, context)
             }
         }?;
         self.certified_steps += usize::from(info.stopped_early);
@@ -549,9 +618,11 @@ impl<'a> Simulation<'a> {
             self.records += 1;
             self.last_force = force;
             let (state, last_u_full) = (&self.state, &self.last_u_full);
-            self.writer.push(record, || {
-                final_state(state, last_u_full, &RunStatus::Running)
-            })?;
+            if let Some(w) = self.writer.as_mut() {
+                w.push(record, || {
+                    final_state(state, last_u_full, &RunStatus::Running)
+                })?;
+            }
             if failure.is_some() {
                 return Ok(failure);
             }
@@ -590,13 +661,28 @@ impl<'a> Simulation<'a> {
         )
     }
 
+    /// The peak resident memory of every rank of an MPI run (MiB; empty for one process).
+    fn rank_peaks(&self) -> Vec<f64> {
+        let ranks = self.exchange.ranks();
+        if ranks == 1 {
+            return Vec::new();
+        }
+        let mut peaks = vec![0.0; ranks];
+        peaks[self.exchange.rank()] = peak_rss_mib().unwrap_or(f64::NAN);
+        self.exchange.sum(&mut peaks);
+        peaks
+    }
+
     /// Writes the final result file and summarises the run.
     pub(super) fn finish(self) -> Result<RunSummary, DriverError> {
         if let Some(bar) = &self.progress {
             bar.finish_and_clear();
         }
         let finals = final_state(&self.state, &self.last_u_full, &self.status);
-        self.writer.finish(&finals)?;
+        let rank_peak_rss_mib = self.rank_peaks();
+        if let Some(w) = self.writer {
+            w.finish(&finals)?;
+        }
         let (steps, status) = (self.steps, &self.status);
         tracing::info!(steps, %status, "run finished");
         let totals = &self.totals;
@@ -621,8 +707,11 @@ impl<'a> Simulation<'a> {
             max_rel_residual: totals.max_rel_residual,
             certified_steps: self.certified_steps,
             precond_nnz: totals.precond_nnz,
-            nnz_k: self.state.k.values.len(),
+            nnz_k: self.problem.stiffness_nnz(),
             peak_rss_mib: peak_rss_mib(),
+            peak_vm_mib: peak_vm_mib(),
+            ranks: self.exchange.ranks(),
+            rank_peak_rss_mib,
             out: self.options.out.display().to_string(),
         })
     }
@@ -632,7 +721,11 @@ impl<'a> Simulation<'a> {
 /// `params` and records the choice and its reason in the run's metadata `extra`. The
 /// decision's analysis is for the factorisation.
 fn choose_auto(state: &State, params: &mut Params, extra: &mut Vec<(String, String)>) -> Decision {
-    let decision = krylov_recycle::auto::decide(&state.k, params);
+    let k = state
+        .k
+        .as_ref()
+        .expect("auto runs a sequence solver, which keeps K");
+    let decision = krylov_recycle::auto::decide(k, params);
     let chosen = decision.strategy;
     tracing::info!(strategy = chosen.name(), reason = %decision.reason, "auto strategy");
     params.strategy = chosen;
@@ -657,7 +750,7 @@ fn rebuild_preconditioner(
     step: usize,
 ) -> Result<(), DriverError> {
     let context = format!("rebuilding the preconditioner after the fragment of step {step}");
-    solver.rebuild_preconditioner(&state.k, context)?;
+    solver.rebuild_preconditioner(state.k.as_ref(), context)?;
     tracing::debug!(step, "preconditioner rebuilt after a fragment");
     Ok(())
 }
@@ -718,14 +811,21 @@ fn finished_summary(
         precond_nnz: 0,
         nnz_k: 0,
         peak_rss_mib: None,
+        peak_vm_mib: None,
+        ranks: 1,
+        rank_peak_rss_mib: Vec::new(),
         out: options.out.display().to_string(),
     }
 }
 
 /// Runs `config` with `options`: the phases above in order.
-pub(super) fn run(config: &RunConfig, options: &RunOptions) -> Result<RunSummary, DriverError> {
+pub(super) fn run(
+    config: &RunConfig,
+    options: &RunOptions,
+    exchange: Rc<dyn Exchange>,
+) -> Result<RunSummary, DriverError> {
     let wall = Instant::now();
-    let setup = match Setup::resolve(config, options)? {
+    let setup = match Setup::resolve(config, options, exchange)? {
         Start::Ready(setup) => *setup,
         Start::Finished(summary) => return Ok(*summary),
     };

@@ -17,7 +17,9 @@ use crate::model::Problem;
 /// The evolving state of a run.
 pub(super) struct State {
     pub(super) intact: Vec<bool>,
-    pub(super) k: CsrMatrix,
+    /// `K^k`, kept for the sequence solvers; `None` for the decomposed solver, which
+    /// holds its own parts' rows.
+    pub(super) k: Option<CsrMatrix>,
     /// Diagonal of K^0 per free dof: the stiffness used to pin fragments.
     pub(super) k0_diag: Vec<f64>,
     pub(super) conn: Connectivity,
@@ -31,18 +33,11 @@ pub(super) struct State {
 }
 
 impl State {
-    pub(super) fn new(problem: &Problem) -> Self {
+    /// The intact state, with `K⁰` assembled if `keep_matrix`.
+    pub(super) fn new(problem: &Problem, keep_matrix: bool) -> Self {
         let intact = vec![true; problem.lattice.bonds.len()];
-        let k = problem.stiffness(&intact);
-        let k0_diag = (0..k.nrows)
-            .map(|r| {
-                let (a, b) = (k.row_ptr[r], k.row_ptr[r + 1]);
-                k.col_idx[a..b]
-                    .iter()
-                    .position(|&c| c as usize == r)
-                    .map_or(0.0, |p| k.values[a + p])
-            })
-            .collect();
+        let k = keep_matrix.then(|| problem.stiffness(&intact));
+        let k0_diag = problem.stiffness_diagonal(&intact);
         let bonds: Vec<[u32; 2]> = problem.lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
         let conn = Connectivity::new(problem.lattice.len(), &bonds, &intact);
         Self {
@@ -79,9 +74,10 @@ impl State {
             self.load = None;
         }
         let change = problem.removal(b);
-        self.k
-            .add_sym_block(&change)
-            .expect("a bond's dofs are in the stiffness pattern");
+        if let Some(k) = self.k.as_mut() {
+            k.add_sym_block(&change)
+                .expect("a bond's dofs are in the stiffness pattern");
+        }
         self.pending.push(change);
         let bond = problem.lattice.bonds[b];
         let Cut::Split {
@@ -137,9 +133,10 @@ impl State {
                         dofs: vec![f],
                         block: vec![self.k0_diag[f as usize]],
                     };
-                    self.k
-                        .add_sym_block(&change)
-                        .expect("diagonal is in the pattern");
+                    if let Some(k) = self.k.as_mut() {
+                        k.add_sym_block(&change)
+                            .expect("diagonal is in the pattern");
+                    }
                     self.pending.push(change);
                 }
             }
@@ -255,7 +252,7 @@ mod tests {
     #[test]
     fn an_isolated_particle_is_pinned_and_the_system_stays_solvable() {
         let problem = small_problem();
-        let mut state = State::new(&problem);
+        let mut state = State::new(&problem, true);
         // An interior particle: not constrained, all its bonds broken one by one.
         let p = (0..problem.lattice.len() as u32)
             .find(|&p| {
@@ -280,7 +277,8 @@ mod tests {
         })
         .unwrap();
         let mut u = vec![0.0; f.len()];
-        let info = solver.solve(&state.k, &f, None, &mut u).unwrap();
+        let k = state.k.as_ref().unwrap();
+        let info = solver.solve(k, &f, None, &mut u).unwrap();
         assert!(info.rel_residual < 1e-10, "{info:?}");
         let dpp = problem.dofmap.dofs_per_particle;
         let umax = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));

@@ -8,7 +8,7 @@
 //! dof keeps its part, whose owner holds its row of `K_ΓΓ`.
 
 use cholesky_updown::CsrMatrix;
-use cholesky_updown::partition::partition_kway;
+use cholesky_updown::partition::{GroupGraph, partition_groups, partition_kway};
 
 use super::DdError;
 
@@ -49,6 +49,52 @@ impl Decomposition {
         Self::from_parts(k, parts, part)
     }
 
+    /// The decomposition of the dofs of `graph`'s groups (a group's dofs share every
+    /// coupling, as the dofs of one particle do) into `parts` parts by METIS k-way, made
+    /// without the matrix: from the particles and bonds of a lattice, say, on a rank that
+    /// holds only some rows of `K`.
+    ///
+    /// # Errors
+    /// [`DdError::Partition`] when METIS cannot make that many parts.
+    pub fn metis_groups(graph: &GroupGraph, parts: usize) -> Result<Self, DdError> {
+        let part = partition_groups(graph, parts).map_err(|e| DdError::Partition(e.to_string()))?;
+        Self::from_group_parts(graph, parts, part)
+    }
+
+    /// [`Decomposition::from_parts`] on `graph`: the higher part of every pair of
+    /// neighbouring groups in different parts gives up its group to the interface.
+    ///
+    /// # Errors
+    /// [`DdError::Partition`] when `part` has the wrong length, a part `≥ parts`, or
+    /// splits a group.
+    pub fn from_group_parts(
+        graph: &GroupGraph,
+        parts: usize,
+        part: Vec<u32>,
+    ) -> Result<Self, DdError> {
+        let n = graph.n();
+        check_parts(&part, n, parts)?;
+        let mut group = vec![0u32; n];
+        let mut on_interface = vec![false; n];
+        for g in 0..graph.groups() {
+            let dofs = graph.start[g]..graph.start[g + 1];
+            let pg = part[dofs.start];
+            if let Some(d) = dofs.clone().find(|&d| part[d] != pg) {
+                return Err(DdError::Partition(format!(
+                    "dof {d} is not in the part of its group {g}"
+                )));
+            }
+            group[dofs].fill(g as u32);
+            for &h in graph.neighbours(g) {
+                let hd = graph.start[h as usize]..graph.start[h as usize + 1];
+                if part[hd.start] > pg {
+                    on_interface[hd].fill(true);
+                }
+            }
+        }
+        Ok(Self::from_interface(parts, part, &on_interface, group))
+    }
+
     /// The decomposition given the part of every dof: the interface is the vertex
     /// separator of the [`dd` module documentation](super): the higher part of every coupled
     /// pair of parts gives up its dof.
@@ -57,20 +103,13 @@ impl Decomposition {
     /// [`DdError::Partition`] when `part` has the wrong length or a part `≥ parts`.
     pub fn from_parts(k: &CsrMatrix, parts: usize, part: Vec<u32>) -> Result<Self, DdError> {
         let n = k.nrows;
-        if part.len() != n || k.ncols != n {
+        if k.ncols != n {
             return Err(DdError::Partition(format!(
-                "{} parts given for a {}×{} matrix",
-                part.len(),
-                k.nrows,
-                k.ncols
+                "a {}×{} matrix is not square",
+                k.nrows, k.ncols
             )));
         }
-        if let Some(d) = part.iter().position(|&p| p as usize >= parts) {
-            return Err(DdError::Partition(format!(
-                "dof {d} is in part {} of {parts}",
-                part[d]
-            )));
-        }
+        check_parts(&part, n, parts)?;
         let mut group = Vec::with_capacity(n);
         for i in 0..n {
             let same = i > 0 && k.row(i).0 == k.row(i - 1).0;
@@ -89,6 +128,17 @@ impl Decomposition {
                 }
             }
         }
+        Ok(Self::from_interface(parts, part, &on_interface, group))
+    }
+
+    /// Places, interface and interiors from the part of every dof and the interface set.
+    fn from_interface(
+        parts: usize,
+        part: Vec<u32>,
+        on_interface: &[bool],
+        group: Vec<u32>,
+    ) -> Self {
+        let n = part.len();
         let mut place = Vec::with_capacity(n);
         let mut interface = Vec::new();
         let mut interiors = vec![Vec::new(); parts];
@@ -108,14 +158,14 @@ impl Decomposition {
                 list.push(d as u32);
             }
         }
-        Ok(Self {
+        Self {
             parts,
             part,
             place,
             interface,
             interiors,
             group,
-        })
+        }
     }
 
     /// The part a change or element on `dofs` belongs to: that of its interior dofs or,
@@ -181,6 +231,23 @@ impl Decomposition {
     }
 }
 
+/// `part` names one part below `parts` for each of `n` dofs.
+fn check_parts(part: &[u32], n: usize, parts: usize) -> Result<(), DdError> {
+    if part.len() != n {
+        return Err(DdError::Partition(format!(
+            "{} parts given for {n} dofs",
+            part.len()
+        )));
+    }
+    if let Some(d) = part.iter().position(|&p| p as usize >= parts) {
+        return Err(DdError::Partition(format!(
+            "dof {d} is in part {} of {parts}",
+            part[d]
+        )));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -213,6 +280,22 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_group_graph_gives_the_decomposition_of_the_matrix() {
+        let k = synthetic::spring_network_2d(20, 15, 2).matrix;
+        let graph = GroupGraph::from_matrix(&k).unwrap();
+        let by_matrix = Decomposition::metis(&k, 3).unwrap();
+        let by_graph = Decomposition::metis_groups(&graph, 3).unwrap();
+        assert_eq!(by_graph, by_matrix);
+        let mut split = by_matrix.part.clone();
+        split[graph.start[1]] = (split[graph.start[1]] + 1) % 3;
+        let err = Decomposition::from_group_parts(&graph, 3, split).unwrap_err();
+        assert!(
+            err.to_string().contains("not in the part of its group"),
+            "{err}"
+        );
     }
 
     #[test]

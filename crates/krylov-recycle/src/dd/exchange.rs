@@ -49,3 +49,23 @@ impl Exchange for SingleProcess {
     fn sum(&self, _v: &mut [f64]) {}
     fn broadcast(&self, _root: usize, _v: &mut [f64]) {}
 }
+
+/// A shared exchange: the solver and its caller (a driver that also sums or broadcasts
+/// its own values between the solves) use one transport.
+impl<E: Exchange + ?Sized> Exchange for std::rc::Rc<E> {
+    fn rank(&self) -> usize {
+        (**self).rank()
+    }
+    fn ranks(&self) -> usize {
+        (**self).ranks()
+    }
+    fn sum(&self, v: &mut [f64]) {
+        (**self).sum(v);
+    }
+    fn broadcast(&self, root: usize, v: &mut [f64]) {
+        (**self).broadcast(root, v);
+    }
+    fn traffic(&self) -> Traffic {
+        (**self).traffic()
+    }
+}

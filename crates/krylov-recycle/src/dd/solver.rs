@@ -463,17 +463,14 @@ impl DdSolver {
         }
     }
 
-    /// [`DdSolver::solve`] with global vectors, for a single process holding every part.
+    /// [`DdSolver::solve`] with global vectors: every rank passes the whole `f` and
+    /// receives the whole `u` (the interiors of the other ranks' parts come with one sum
+    /// over the ranks, of `u`'s length; each entry is held by one rank, so the sum only
+    /// adds zeros to it and every rank gets the same bits).
     ///
     /// # Errors
-    /// As [`DdSolver::solve`]; [`DdError::Partition`] when the parts are spread over
-    /// several ranks.
+    /// As [`DdSolver::solve`].
     pub fn solve_global(&mut self, f: &[f64], u: &mut [f64]) -> Result<SolveInfo, DdError> {
-        if self.exchange.ranks() != 1 {
-            return Err(DdError::Partition(
-                "global vectors need every part in one process".into(),
-            ));
-        }
         let n = self.decomposition.n();
         for (what, len) in [("f", f.len()), ("u", u.len())] {
             if len != n {
@@ -488,7 +485,22 @@ impl DdSolver {
         let fv = self.split(f);
         let mut uv = self.zeros();
         let info = self.solve(&fv, &mut uv)?;
-        self.join(&uv, u);
+        if self.exchange.ranks() == 1 {
+            self.join(&uv, u);
+        } else {
+            u.fill(0.0);
+            for (s, vi) in self.subs.iter().zip(&uv.interiors) {
+                for (&d, &x) in s.interior.iter().zip(vi) {
+                    u[d as usize] = x;
+                }
+            }
+            if self.exchange.rank() == 0 {
+                for (&d, &x) in self.decomposition.interface.iter().zip(&uv.interface) {
+                    u[d as usize] = x;
+                }
+            }
+            self.exchange.sum(u);
+        }
         Ok(info)
     }
 
