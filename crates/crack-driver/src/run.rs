@@ -320,7 +320,28 @@ pub struct RunSummary {
     pub ranks: usize,
     /// Peak resident memory of every rank (MiB), for a run on more than one rank.
     pub rank_peak_rss_mib: Vec<f64>,
+    /// What the ranks of a `dd` run held and sent (this invocation).
+    pub decomposition: Option<DecompositionSummary>,
     pub out: String,
+}
+
+/// Sizes and traffic of a decomposed run, one entry per rank in the `rank_` fields.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct DecompositionSummary {
+    pub parts: usize,
+    /// Interface dofs (held whole by every rank).
+    pub interface: usize,
+    /// Products with the interface operator `S` (every rank takes part in each).
+    pub interface_products: u64,
+    pub rank_interior_dofs: Vec<u64>,
+    /// Entries of the interior factors of the rank's parts.
+    pub rank_factor_entries: Vec<u64>,
+    /// Entries of the rank's Neumann–Neumann factors.
+    pub rank_neumann_entries: Vec<u64>,
+    /// Messages and bytes the rank sent: every sum and broadcast, those of the solution
+    /// gathered once per system included.
+    pub rank_messages: Vec<u64>,
+    pub rank_bytes: Vec<u64>,
 }
 
 /// How a run ended, or that it has not yet. Its text (`Display`) is the result file's

@@ -77,9 +77,10 @@ fn tmp(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-/// `crack run` on `np` ranks (a plain process for `np = 0`), which must succeed.
-fn crack(np: usize, args: &[&str], out: &Path) -> Vec<StepRecord> {
-    let out_arg = ["--out", out.to_str().unwrap(), "--quiet"];
+/// `crack run` on `np` ranks (a plain process for `np = 0`), which must succeed: its
+/// steps and its JSON summary.
+fn crack_json(np: usize, args: &[&str], out: &Path) -> (Vec<StepRecord>, serde_json::Value) {
+    let out_arg = ["--out", out.to_str().unwrap(), "--json"];
     let all: Vec<&str> = args.iter().chain(&out_arg).copied().collect();
     let result = match np {
         0 => Command::new(env!("CARGO_BIN_EXE_crack"))
@@ -93,7 +94,13 @@ fn crack(np: usize, args: &[&str], out: &Path) -> Vec<StepRecord> {
         "np {np} {args:?}: {}",
         String::from_utf8_lossy(&result.stderr)
     );
-    read_results(out).unwrap().2
+    let summary = serde_json::from_slice(&result.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&result.stdout)));
+    (read_results(out).unwrap().2, summary)
+}
+
+fn crack(np: usize, args: &[&str], out: &Path) -> Vec<StepRecord> {
+    crack_json(np, args, out).0
 }
 
 fn bonds(steps: &[StepRecord]) -> Vec<u32> {
@@ -117,7 +124,19 @@ fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
     ]
     .concat();
     for np in [2, 4] {
-        let steps = crack(np, &dd, &tmp(&format!("p0-dd-{np}.h5")));
+        let (steps, summary) = crack_json(np, &dd, &tmp(&format!("p0-dd-{np}.h5")));
+        let d = &summary["decomposition"];
+        assert_eq!(summary["ranks"], np);
+        assert_eq!(d["parts"], 4);
+        for field in ["rank_factor_entries", "rank_interior_dofs", "rank_bytes"] {
+            let per_rank = d[field].as_array().unwrap();
+            assert_eq!(per_rank.len(), np, "{field}: {d}");
+            assert!(
+                per_rank.iter().all(|x| x.as_u64() > Some(0)),
+                "{field}: {d}"
+            );
+        }
+        assert!(d["interface"].as_u64() > Some(0) && d["interface_products"].as_u64() > Some(200));
         assert_eq!(bonds(&steps), bonds(&reference), "np {np}");
         for (i, (s, r)) in steps.iter().zip(&reference).enumerate() {
             let rel = (s.force - r.force).abs() / r.force.abs();

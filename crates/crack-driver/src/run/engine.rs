@@ -7,7 +7,7 @@
 use std::rc::Rc;
 
 use krylov_recycle::cholesky_updown::ordering::Analysis;
-use krylov_recycle::dd::{DdSolver, Decomposition, Exchange};
+use krylov_recycle::dd::{DdSolver, DdStats, Decomposition, Exchange};
 use krylov_recycle::{
     Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
 };
@@ -115,6 +115,14 @@ impl Engine {
                 Strategy::Direct | Strategy::DirectUpdate
             ),
             Self::Decomposed(_) => false,
+        }
+    }
+
+    /// Sizes and counters of the decomposed solver on this rank.
+    pub fn dd_stats(&self) -> Option<DdStats> {
+        match self {
+            Self::Sequence(_) => None,
+            Self::Decomposed(dd) => Some(dd.stats()),
         }
     }
 

@@ -29,7 +29,7 @@ use super::output::{
     start_dump,
 };
 use super::state::State;
-use super::{RunOptions, RunStatus, RunSummary, algorithm_name};
+use super::{DecompositionSummary, RunOptions, RunStatus, RunSummary, algorithm_name};
 use crate::certify::Certifier;
 use crate::config::{Algorithm, RunConfig};
 use crate::error::DriverError;
@@ -255,6 +255,8 @@ pub(super) struct Simulation<'a> {
     /// The result file; `None` on the ranks of an MPI run other than 0.
     writer: Option<ResultWriter>,
     exchange: Rc<dyn Exchange>,
+    /// Parts of the decomposed solver (0 for a sequence solver).
+    decomposed_parts: usize,
     solver_name: String,
     strategy_used: Strategy,
     certifier: Option<Certifier>,
@@ -371,6 +373,7 @@ impl<'a> Simulation<'a> {
             solver,
             writer,
             exchange,
+            decomposed_parts: parts.unwrap_or(0),
             solver_name,
             strategy_used,
             certifier,
@@ -673,6 +676,35 @@ impl<'a> Simulation<'a> {
         peaks
     }
 
+    /// Every rank's sizes and traffic of a decomposed run, gathered on every rank.
+    fn decomposition(&self) -> Option<DecompositionSummary> {
+        let st = self.solver.dd_stats()?;
+        let (rank, ranks) = (self.exchange.rank(), self.exchange.ranks());
+        let total = |v: &[usize]| v.iter().sum::<usize>() as f64;
+        let mine = [
+            total(&st.interior_dofs),
+            total(&st.factor_entries),
+            total(&st.neumann_entries),
+            st.traffic.messages as f64,
+            st.traffic.bytes as f64,
+        ];
+        let mut all = vec![0.0; ranks * mine.len()];
+        all[rank * mine.len()..(rank + 1) * mine.len()].copy_from_slice(&mine);
+        self.exchange.sum(&mut all);
+        let column =
+            |c: usize| -> Vec<u64> { all.chunks(mine.len()).map(|r| r[c] as u64).collect() };
+        Some(DecompositionSummary {
+            parts: self.decomposed_parts,
+            interface: st.interface,
+            interface_products: st.applications,
+            rank_interior_dofs: column(0),
+            rank_factor_entries: column(1),
+            rank_neumann_entries: column(2),
+            rank_messages: column(3),
+            rank_bytes: column(4),
+        })
+    }
+
     /// Writes the final result file and summarises the run.
     pub(super) fn finish(self) -> Result<RunSummary, DriverError> {
         if let Some(bar) = &self.progress {
@@ -680,6 +712,7 @@ impl<'a> Simulation<'a> {
         }
         let finals = final_state(&self.state, &self.last_u_full, &self.status);
         let rank_peak_rss_mib = self.rank_peaks();
+        let decomposition = self.decomposition();
         if let Some(w) = self.writer {
             w.finish(&finals)?;
         }
@@ -712,6 +745,7 @@ impl<'a> Simulation<'a> {
             peak_vm_mib: peak_vm_mib(),
             ranks: self.exchange.ranks(),
             rank_peak_rss_mib,
+            decomposition,
             out: self.options.out.display().to_string(),
         })
     }
@@ -814,6 +848,7 @@ fn finished_summary(
         peak_vm_mib: None,
         ranks: 1,
         rank_peak_rss_mib: Vec::new(),
+        decomposition: None,
         out: options.out.display().to_string(),
     }
 }
