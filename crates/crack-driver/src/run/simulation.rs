@@ -110,7 +110,7 @@ impl Setup {
                 "--certify-load-tol = {tol} must be a positive number"
             )));
         }
-        if setup.writer.is_none() && setup.exchange.rank() == 0 && !options.resume {
+        if !options.resume && setup.exchange.rank() == 0 {
             check_writable(&options.out)?;
         }
         Ok(Start::Ready(Box::new(setup)))
@@ -181,7 +181,7 @@ impl Setup {
         if decomposed && stored_ranks != exchange.ranks() {
             return Err(stored_run(format!(
                 "the run was made on {stored_ranks} rank(s) and is resumed on {}: resume it \
-                 on as many (mpirun -np {stored_ranks}), which gives the same bits",
+                 on {stored_ranks} rank(s), which gives the same bits",
                 exchange.ranks()
             )));
         }
