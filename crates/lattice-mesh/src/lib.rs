@@ -56,11 +56,13 @@ mod lattice;
 mod meshless;
 mod nuclei;
 mod polygons;
+mod shape;
 mod spec;
 mod voronoi2d;
 
 pub use lattice::FACET_TOLERANCE;
 pub use polygons::facet_polygons;
+pub use shape::{Primitive, Shape, segment_distance};
 pub use spec::H_RANGE;
 
 use serde::{Deserialize, Serialize};
