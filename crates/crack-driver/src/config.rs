@@ -19,6 +19,7 @@
 
 use std::path::Path;
 
+use lattice_mesh::{Primitive, Shape};
 use serde::{Deserialize, Serialize};
 
 /// Everything a run needs besides the output path.
@@ -34,6 +35,10 @@ pub struct RunConfig {
     /// Straight pre-cuts whose bonds are removed before the run (none by default).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notch: Vec<NotchConfig>,
+    /// The specimen's shape in the box (the whole box by default; see
+    /// [`lattice_mesh::Shape`]).
+    #[serde(default, skip_serializing_if = "Shape::is_box")]
+    pub geometry: Shape,
 }
 
 /// The box lattice (see `lattice_mesh::BoxSpec`).
@@ -74,12 +79,13 @@ pub struct MaterialConfig {
     pub linear_criterion: bool,
 }
 
-/// Which particles a condition applies to: a table with exactly one of the keys `face`
-/// and `nearest`.
+/// Which particles a condition applies to: a table with exactly one of the keys `face`,
+/// `nearest`, `near_point`, `near_plane`, `near_segment` and `inside`. The geometric
+/// selectors test the particles' nuclei, the boundary included.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", try_from = "SelectionTable")]
+#[serde(rename_all = "snake_case", try_from = "SelectionTable")]
 pub enum Selection {
-    /// Every particle whose cell touches the named face (`xmin`, `ymax`, ...).
+    /// Every particle whose cell touches the named face of the box (`xmin`, `ymax`, ...).
     Face(String),
     /// The `count` particles of `face` nearest to `point` (ties: lower index).
     Nearest {
@@ -87,6 +93,84 @@ pub enum Selection {
         point: Vec<f64>,
         count: usize,
     },
+    /// The particles within `distance` of `point`.
+    NearPoint { point: Vec<f64>, distance: f64 },
+    /// The particles within `distance` of the plane (2D: line) through `point` normal to
+    /// `normal`.
+    NearPlane {
+        point: Vec<f64>,
+        normal: Vec<f64>,
+        distance: f64,
+    },
+    /// The particles within `distance` of the segment `from`–`to`.
+    NearSegment {
+        from: Vec<f64>,
+        to: Vec<f64>,
+        distance: f64,
+    },
+    /// The particles inside a primitive (`{ type = "box", min = […], max = […] }`, …).
+    Inside(Primitive),
+}
+
+impl Selection {
+    /// Moves the selection with a box whose axis `d` is scaled by `ratio[d]`: the points
+    /// of `nearest` per axis, the geometric selectors (only used with one ratio for every
+    /// axis) by `ratio[0]`.
+    pub fn scale(&mut self, ratio: &[f64]) {
+        let r = ratio[0];
+        let mul = |p: &mut Vec<f64>| p.iter_mut().for_each(|v| *v *= r);
+        match self {
+            Self::Face(_) => {}
+            Self::Nearest { point, .. } => {
+                for (v, q) in point.iter_mut().zip(ratio) {
+                    *v *= q;
+                }
+            }
+            Self::NearPoint { point, distance }
+            | Self::NearPlane {
+                point, distance, ..
+            } => {
+                mul(point);
+                *distance *= r;
+            }
+            Self::NearSegment { from, to, distance } => {
+                mul(from);
+                mul(to);
+                *distance *= r;
+            }
+            Self::Inside(p) => p.scale(r),
+        }
+    }
+
+    /// Whether the nucleus `x` of a `dim`-dimensional lattice is selected by a geometric
+    /// selector (`None` for `face` and `nearest`, which depend on the other particles).
+    pub fn selects(&self, x: [f64; 3], dim: usize) -> Option<bool> {
+        let p3 = |p: &[f64]| {
+            let mut q = [0.0; 3];
+            q[..dim].copy_from_slice(&p[..dim]);
+            q
+        };
+        let dist =
+            |a: [f64; 3], b: [f64; 3]| (0..3).map(|d| (a[d] - b[d]).powi(2)).sum::<f64>().sqrt();
+        Some(match self {
+            Self::Face(_) | Self::Nearest { .. } => return None,
+            Self::NearPoint { point, distance } => dist(x, p3(point)) <= *distance,
+            Self::NearPlane {
+                point,
+                normal,
+                distance,
+            } => {
+                let (p, n) = (p3(point), p3(normal));
+                let len = dist(n, [0.0; 3]);
+                let off: f64 = (0..3).map(|d| (x[d] - p[d]) * n[d]).sum();
+                off.abs() <= distance * len
+            }
+            Self::NearSegment { from, to, distance } => {
+                lattice_mesh::segment_distance(x, p3(from), p3(to)) <= *distance
+            }
+            Self::Inside(p) => p.contains(x),
+        })
+    }
 }
 
 /// The TOML form of a [`Selection`], read as a struct so that an unknown or a second key
@@ -96,6 +180,36 @@ pub enum Selection {
 struct SelectionTable {
     face: Option<String>,
     nearest: Option<NearestTable>,
+    near_point: Option<NearPointTable>,
+    near_plane: Option<NearPlaneTable>,
+    near_segment: Option<NearSegmentTable>,
+    inside: Option<Primitive>,
+}
+
+/// The `near_point` table of a [`Selection::NearPoint`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NearPointTable {
+    point: Vec<f64>,
+    distance: f64,
+}
+
+/// The `near_plane` table of a [`Selection::NearPlane`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NearPlaneTable {
+    point: Vec<f64>,
+    normal: Vec<f64>,
+    distance: f64,
+}
+
+/// The `near_segment` table of a [`Selection::NearSegment`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NearSegmentTable {
+    from: Vec<f64>,
+    to: Vec<f64>,
+    distance: f64,
 }
 
 /// The `nearest` table of a [`Selection::Nearest`].
@@ -111,13 +225,39 @@ impl TryFrom<SelectionTable> for Selection {
     type Error = String;
 
     fn try_from(t: SelectionTable) -> Result<Self, String> {
-        match (t.face, t.nearest) {
-            (Some(face), None) => Ok(Self::Face(face)),
-            (None, Some(NearestTable { face, point, count })) => {
-                Ok(Self::Nearest { face, point, count })
-            }
-            (Some(_), Some(_)) => Err("select: give `face` or `nearest`, not both".into()),
-            (None, None) => Err("select: give `face` or `nearest`".into()),
+        let mut found = Vec::new();
+        if let Some(face) = t.face {
+            found.push(Self::Face(face));
+        }
+        if let Some(NearestTable { face, point, count }) = t.nearest {
+            found.push(Self::Nearest { face, point, count });
+        }
+        if let Some(NearPointTable { point, distance }) = t.near_point {
+            found.push(Self::NearPoint { point, distance });
+        }
+        if let Some(NearPlaneTable {
+            point,
+            normal,
+            distance,
+        }) = t.near_plane
+        {
+            found.push(Self::NearPlane {
+                point,
+                normal,
+                distance,
+            });
+        }
+        if let Some(NearSegmentTable { from, to, distance }) = t.near_segment {
+            found.push(Self::NearSegment { from, to, distance });
+        }
+        if let Some(primitive) = t.inside {
+            found.push(Self::Inside(primitive));
+        }
+        let keys = "`face`, `nearest`, `near_point`, `near_plane`, `near_segment` or `inside`";
+        match found.len() {
+            1 => Ok(found.remove(0)),
+            0 => Err(format!("select: give one of {keys}")),
+            _ => Err(format!("select: give one of {keys}, not several")),
         }
     }
 }
@@ -323,6 +463,7 @@ impl RunConfig {
                 ],
                 loading: LoadingConfig::default(),
                 notch: Vec::new(),
+                geometry: Shape::default(),
             },
             "pa" => {
                 let (nx, ny) = (800u32, 100u32);
@@ -352,6 +493,7 @@ impl RunConfig {
                         ..LoadingConfig::default()
                     },
                     notch: Vec::new(),
+                    geometry: Shape::default(),
                 }
             }
             "pb" => RunConfig {
@@ -388,6 +530,7 @@ impl RunConfig {
                 ],
                 loading: LoadingConfig::default(),
                 notch: Vec::new(),
+                geometry: Shape::default(),
             },
             other => return Err(ConfigError::UnknownProblem(other.to_string())),
         };
@@ -403,6 +546,7 @@ impl RunConfig {
         self.validate_material()?;
         self.validate_boundary()?;
         self.validate_notches()?;
+        self.problem_geometry()?;
         self.validate_loading()
     }
 
@@ -596,6 +740,13 @@ impl RunConfig {
         Ok(())
     }
 
+    /// The `[geometry]` primitives, for the problem's dimension.
+    fn problem_geometry(&self) -> Result<(), ConfigError> {
+        self.geometry
+            .validate(self.problem.dim)
+            .map_err(|e| ConfigError::Invalid(format!("geometry.{e}")))
+    }
+
     /// Resizes the box to `cells`, moving the points of `Nearest` selections and the notch
     /// ends with it so a reduced problem keeps the same shape of boundary conditions and
     /// notches.
@@ -612,12 +763,23 @@ impl RunConfig {
         let ratio: Vec<f64> = (0..dim)
             .map(|d| cells[d] as f64 / self.problem.cells[d] as f64)
             .collect();
-        for b in &mut self.boundary {
-            if let Selection::Nearest { point, .. } = &mut b.select {
-                for d in 0..dim.min(point.len()) {
-                    point[d] *= ratio[d];
-                }
+        let shaped = !self.geometry.is_box()
+            || self
+                .boundary
+                .iter()
+                .any(|b| !matches!(b.select, Selection::Face(_) | Selection::Nearest { .. }));
+        if shaped {
+            let same = ratio.iter().all(|&r| r == ratio[0]);
+            if !same {
+                return Err(ConfigError::Invalid(format!(
+                    "cells = {cells:?}: a specimen with a [geometry] or geometric selectors \
+                     resizes only by the same ratio on every axis (here {ratio:?})"
+                )));
             }
+            self.geometry.scale(ratio[0]);
+        }
+        for b in &mut self.boundary {
+            b.select.scale(&ratio);
         }
         for n in &mut self.notch {
             for point in [&mut n.from, &mut n.to] {
@@ -659,8 +821,56 @@ fn validate_selection(k: usize, select: &Selection, dim: usize) -> Result<(), Co
                 )));
             }
         }
+        Selection::NearPoint { point, distance } => {
+            coordinates(k, "point", point, dim)?;
+            positive_distance(k, *distance)?;
+        }
+        Selection::NearPlane {
+            point,
+            normal,
+            distance,
+        } => {
+            coordinates(k, "point", point, dim)?;
+            coordinates(k, "normal", normal, dim)?;
+            if normal.iter().all(|&v| v == 0.0) {
+                return Err(ConfigError::Invalid(format!(
+                    "boundary[{k}].normal is zero"
+                )));
+            }
+            positive_distance(k, *distance)?;
+        }
+        Selection::NearSegment { from, to, distance } => {
+            coordinates(k, "from", from, dim)?;
+            coordinates(k, "to", to, dim)?;
+            positive_distance(k, *distance)?;
+        }
+        Selection::Inside(primitive) => {
+            primitive
+                .validate(dim)
+                .map_err(|e| ConfigError::Invalid(format!("boundary[{k}].inside: {e}")))?;
+        }
     }
     Ok(())
+}
+
+/// `boundary[k].name` has `dim` finite coordinates.
+fn coordinates(k: usize, name: &str, p: &[f64], dim: usize) -> Result<(), ConfigError> {
+    match p.len() == dim && p.iter().all(|v| v.is_finite()) {
+        true => Ok(()),
+        false => Err(ConfigError::Invalid(format!(
+            "boundary[{k}].{name} = {p:?} must have {dim} finite coordinates"
+        ))),
+    }
+}
+
+/// `boundary[k].distance` is positive and finite.
+fn positive_distance(k: usize, distance: f64) -> Result<(), ConfigError> {
+    match distance.is_finite() && distance > 0.0 {
+        true => Ok(()),
+        false => Err(ConfigError::Invalid(format!(
+            "boundary[{k}].distance = {distance} must be positive and finite"
+        ))),
+    }
 }
 
 /// Inertia factor of the built-in problems: the value for which the calibration of

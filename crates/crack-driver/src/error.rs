@@ -48,6 +48,38 @@ pub enum DriverError {
         /// Particles per piece, largest first.
         sizes: Vec<usize>,
     },
+    /// The `[geometry]` shape holds no nucleus of the box lattice.
+    #[error(
+        "geometry: the shape holds none of the {particles} nuclei of the box; check its \
+         coordinates against the box [0, cells·h]"
+    )]
+    EmptyShape {
+        /// Particles of the box lattice.
+        particles: usize,
+    },
+    /// The `[geometry]` shape leaves the lattice in several pieces.
+    #[error(
+        "geometry: the shape leaves the lattice in {} pieces of {sizes:?} particles; a \
+         specimen must be one piece (a neck narrower than a cell parts it)",
+        sizes.len()
+    )]
+    ShapeSplitsLattice {
+        /// Particles per piece, largest first.
+        sizes: Vec<usize>,
+    },
+    /// The Dirichlet conditions leave a rigid-body motion of the specimen free.
+    #[error(
+        "boundary: the conditions leave {free} of the {modes} rigid-body motions free \
+         ({what}); K would be singular: prescribe more dofs"
+    )]
+    FreeRigidModes {
+        /// Motions not fixed (the rank deficiency).
+        free: usize,
+        /// Rigid-body motions of the dimension (3 in 2D, 6 in 3D).
+        modes: usize,
+        /// The free motions, named when a single one is unconstrained.
+        what: String,
+    },
     /// A solver name that is none of [`crate::run::SolverChoice::NAMES`].
     #[error(
         "unknown solver `{name}` (expected one of {})",

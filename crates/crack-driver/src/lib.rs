@@ -9,6 +9,7 @@
 //! - [`model`]: a configured lattice with its free-dof system.
 //! - [`connectivity`]: incremental detection of fragments cut off by a break.
 //! - [`run`]: the loading algorithms and the run loop.
+//! - [`rigid`]: whether the Dirichlet conditions fix every rigid-body motion.
 //! - [`certify`]: certified early stopping of the elastic-prediction solves.
 //! - [`results`]: the HDF5 result file, crash-safe checkpoints and resume.
 //! - [`error`]: [`error::DriverError`], what failed in building, running or writing a run.
@@ -30,5 +31,6 @@ pub mod model;
 pub mod mpi_exchange;
 pub mod plot;
 pub mod results;
+pub mod rigid;
 pub mod run;
 pub mod vtk;

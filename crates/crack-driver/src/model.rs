@@ -95,7 +95,7 @@ impl Problem {
             seed: p.seed,
         };
         let t = Instant::now();
-        let mut lattice = lattice_mesh::generate(&spec)?;
+        let mut lattice = shaped(lattice_mesh::generate(&spec)?, config)?;
         let notch_bonds = cut_notches(&mut lattice, config)?;
         let mesh_s = t.elapsed().as_secs_f64();
 
@@ -105,6 +105,7 @@ impl Problem {
         let assembly_s = t.elapsed().as_secs_f64();
 
         let prescribed = prescriptions(config, &lattice)?;
+        crate::rigid::check_fixed(&lattice, &prescribed)?;
         let dofmap = DofMap::new(lattice.len(), p.dim, &prescribed)?;
         let dpp = dofmap.dofs_per_particle;
         let mut constrained = vec![false; lattice.len()];
@@ -411,6 +412,16 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> Result<Vec<Prescribed
             Selection::Face(f) => {
                 lattice.face_particles(face_from_name(f, dim).expect("validated face"))
             }
+            geometric @ (Selection::NearPoint { .. }
+            | Selection::NearPlane { .. }
+            | Selection::NearSegment { .. }
+            | Selection::Inside(_)) => (0..lattice.len() as u32)
+                .filter(|&p| {
+                    geometric
+                        .selects(lattice.nuclei[p as usize], dim)
+                        .expect("a geometric selector")
+                })
+                .collect(),
             Selection::Nearest { face, point, count } => {
                 let pool: Vec<u32> = match face {
                     Some(f) => {
@@ -468,19 +479,52 @@ fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> Result<Vec<Bond>, D
         config.notch.iter().any(|n| n.cuts(a, c))
     });
     lattice.bonds = kept;
-    let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
-    let conn =
-        crate::connectivity::Connectivity::new(lattice.len(), &pairs, &vec![true; pairs.len()]);
-    if conn.labels() > 1 {
-        let mut sizes = vec![0usize; conn.labels() as usize];
-        for p in 0..lattice.len() as u32 {
-            sizes[conn.label(p) as usize] += 1;
-        }
-        sizes.sort_unstable_by(|a, b| b.cmp(a));
+    if let Some(sizes) = pieces(lattice) {
         return Err(DriverError::NotchSplitsLattice { sizes });
     }
     tracing::info!(bonds = cut.len(), "notch bonds removed");
     Ok(cut)
+}
+
+/// The particles per piece, largest first, when the lattice is in several pieces.
+fn pieces(lattice: &Lattice) -> Option<Vec<usize>> {
+    let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
+    let conn =
+        crate::connectivity::Connectivity::new(lattice.len(), &pairs, &vec![true; pairs.len()]);
+    if conn.labels() <= 1 {
+        return None;
+    }
+    let mut sizes = vec![0usize; conn.labels() as usize];
+    for p in 0..lattice.len() as u32 {
+        sizes[conn.label(p) as usize] += 1;
+    }
+    sizes.sort_unstable_by(|a, b| b.cmp(a));
+    Some(sizes)
+}
+
+/// The box lattice restricted to the `[geometry]` shape of `config`
+/// ([`lattice_mesh::Shape`]; unchanged without one).
+fn shaped(lattice: Lattice, config: &RunConfig) -> Result<Lattice, DriverError> {
+    let shape = &config.geometry;
+    if shape.is_box() {
+        return Ok(lattice);
+    }
+    let keep = shape.inside(&lattice);
+    if !keep.contains(&true) {
+        return Err(DriverError::EmptyShape {
+            particles: lattice.len(),
+        });
+    }
+    let kept = lattice.retain(&keep);
+    if let Some(sizes) = pieces(&kept) {
+        return Err(DriverError::ShapeSplitsLattice { sizes });
+    }
+    tracing::info!(
+        particles = kept.len(),
+        of = lattice.len(),
+        "particles inside the geometry"
+    );
+    Ok(kept)
 }
 
 /// Bonds whose facet centroid is within `radius` of a constrained particle cannot break.

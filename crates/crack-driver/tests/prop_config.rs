@@ -10,6 +10,7 @@ use crack_driver::config::{
     ProblemConfig, RunConfig, Selection,
 };
 use crack_driver::model::Problem;
+use lattice_mesh::{Primitive, Shape};
 use proptest::prelude::*;
 
 fn scratch(name: &str) -> PathBuf {
@@ -56,9 +57,64 @@ fn selection(dim: usize) -> impl Strategy<Value = Selection> {
     ]
 }
 
+/// A valid primitive of a `dim`-dimensional specimen.
+fn primitive(dim: usize) -> impl Strategy<Value = Primitive> {
+    let point = move || proptest::collection::vec(-1e3f64..1e3, dim);
+    let round = if dim == 2 {
+        (point(), positive())
+            .prop_map(|(center, radius)| Primitive::Disc { center, radius })
+            .boxed()
+    } else {
+        (point(), positive())
+            .prop_map(|(center, radius)| Primitive::Sphere { center, radius })
+            .boxed()
+    };
+    prop_oneof![
+        (point(), proptest::collection::vec(positive(), dim)).prop_map(|(min, size)| {
+            let max = min.iter().zip(&size).map(|(a, s)| a + s).collect();
+            Primitive::Box { min, max }
+        }),
+        round,
+        (point(), proptest::collection::vec(0.1f64..1e3, dim))
+            .prop_map(|(point, normal)| Primitive::HalfSpace { point, normal }),
+    ]
+}
+
+fn geometric_selection(dim: usize) -> impl Strategy<Value = Selection> {
+    let point = move || proptest::collection::vec(-1e3f64..1e3, dim);
+    prop_oneof![
+        (point(), positive())
+            .prop_map(|(point, distance)| Selection::NearPoint { point, distance }),
+        (
+            point(),
+            proptest::collection::vec(0.1f64..1e3, dim),
+            positive()
+        )
+            .prop_map(|(point, normal, distance)| Selection::NearPlane {
+                point,
+                normal,
+                distance
+            }),
+        (point(), point(), positive()).prop_map(|(from, to, distance)| Selection::NearSegment {
+            from,
+            to,
+            distance
+        }),
+        primitive(dim).prop_map(Selection::Inside),
+    ]
+}
+
+fn geometry(dim: usize) -> impl Strategy<Value = Shape> {
+    (
+        proptest::collection::vec(primitive(dim), 0..3),
+        proptest::collection::vec(primitive(dim), 0..2),
+    )
+        .prop_map(|(union, difference)| Shape { union, difference })
+}
+
 fn condition(dim: usize) -> impl Strategy<Value = BoundaryCondition> {
     (
-        selection(dim),
+        prop_oneof![selection(dim), geometric_selection(dim)],
         proptest::sample::subsequence(dof_names(dim), 1..=dof_names(dim).len()),
         prop_oneof![Just(0.0), -10.0f64..10.0],
     )
@@ -168,21 +224,25 @@ fn valid_config(max_cells: u32) -> impl Strategy<Value = RunConfig> {
                 (-10.0f64..10.0).prop_filter("non-zero load", |v| *v != 0.0),
                 loading(),
                 notches,
+                geometry(dim),
             )
         })
-        .prop_map(|(problem, material, mut boundary, load, loading, notch)| {
-            // At least one condition loads.
-            if boundary.iter().all(|b| b.value == 0.0) {
-                boundary[0].value = load;
-            }
-            RunConfig {
-                problem,
-                material,
-                boundary,
-                loading,
-                notch,
-            }
-        })
+        .prop_map(
+            |(problem, material, mut boundary, load, loading, notch, geometry)| {
+                // At least one condition loads.
+                if boundary.iter().all(|b| b.value == 0.0) {
+                    boundary[0].value = load;
+                }
+                RunConfig {
+                    problem,
+                    material,
+                    boundary,
+                    loading,
+                    notch,
+                    geometry,
+                }
+            },
+        )
 }
 
 /// A value of the wrong TOML type for any key.
@@ -364,7 +424,16 @@ proptest! {
         config.material.target_young = None;
         config.material.target_poisson = None;
         match Problem::build(&config) {
-            Ok(p) => prop_assert_eq!(p.lattice.len() as u32, config.problem.cells.iter().product::<u32>()),
+            Ok(p) => {
+                // The particles are the box's whose nucleus is in the shape.
+                let inside = p.lattice.nuclei.iter().all(|&x| config.geometry.contains(x));
+                prop_assert!(inside);
+                let cells = config.problem.cells.iter().product::<u32>();
+                prop_assert!(p.lattice.len() as u32 <= cells);
+                if config.geometry.is_box() {
+                    prop_assert_eq!(p.lattice.len() as u32, cells);
+                }
+            }
             Err(e) => prop_assert!(e.to_string().len() > 20, "{e}"),
         }
     }

@@ -97,6 +97,29 @@ impl Primitive {
         }
     }
 
+    /// Scales the primitive about the origin by `r` (the box's corner), as the box is
+    /// scaled when its cells are.
+    pub fn scale(&mut self, r: f64) {
+        let mul = |p: &mut Vec<f64>| p.iter_mut().for_each(|v| *v *= r);
+        match self {
+            Self::Box { min, max } => {
+                mul(min);
+                mul(max);
+            }
+            Self::Disc { center, radius } | Self::Sphere { center, radius } => {
+                mul(center);
+                *radius *= r;
+            }
+            Self::Cylinder { from, to, radius } => {
+                mul(from);
+                mul(to);
+                *radius *= r;
+            }
+            Self::HalfSpace { point, .. } => mul(point),
+            Self::Polygon { vertices } => vertices.iter_mut().for_each(mul),
+        }
+    }
+
     /// Whether `x` lies in the primitive (the boundary included).
     pub fn contains(&self, x: [f64; 3]) -> bool {
         match self {
@@ -238,6 +261,13 @@ impl Shape {
     /// Whether the shape is the whole box.
     pub fn is_box(&self) -> bool {
         self.union.is_empty() && self.difference.is_empty()
+    }
+
+    /// Scales every primitive about the origin by `r` ([`Primitive::scale`]).
+    pub fn scale(&mut self, r: f64) {
+        for p in self.union.iter_mut().chain(&mut self.difference) {
+            p.scale(r);
+        }
     }
 
     /// Whether `x` lies in the shape.

@@ -146,94 +146,17 @@ impl State {
 
 /// Whether the prescribed dofs of `particles` remove every rigid-body mode.
 fn is_supported(problem: &Problem, particles: &[u32]) -> bool {
-    let dim = problem.lattice.dim;
     let dpp = problem.dofmap.dofs_per_particle;
-    let modes = if dim == 2 { 3 } else { 6 };
-    // Rows: rigid-body mode values at each prescribed dof; supported iff rank = modes.
-    let mut rows: Vec<[f64; 6]> = Vec::new();
+    let mut dofs = Vec::new();
     for &p in particles {
         let x = problem.lattice.nuclei[p as usize];
         for d in 0..dpp {
-            if problem.dofmap.free_index[p as usize * dpp + d].is_some() {
-                continue;
+            if problem.dofmap.free_index[p as usize * dpp + d].is_none() {
+                dofs.push((x, d as u8));
             }
-            rows.push(rigid_mode_row(dim, x, d));
         }
     }
-    rank(&mut rows, modes) == modes
-}
-
-/// Values of the rigid-body modes (translations, then rotations about the origin) at
-/// local dof `d` of a particle at `x`.
-fn rigid_mode_row(dim: usize, x: [f64; 3], d: usize) -> [f64; 6] {
-    let mut r = [0.0; 6];
-    if dim == 2 {
-        match d {
-            0 => {
-                r[0] = 1.0;
-                r[2] = -x[1];
-            }
-            1 => {
-                r[1] = 1.0;
-                r[2] = x[0];
-            }
-            _ => r[2] = 1.0,
-        }
-    } else {
-        // Rotation ω gives displacement ω × x and rotation ω.
-        match d {
-            0 => {
-                r[0] = 1.0;
-                r[4] = x[2];
-                r[5] = -x[1];
-            }
-            1 => {
-                r[1] = 1.0;
-                r[3] = -x[2];
-                r[5] = x[0];
-            }
-            2 => {
-                r[2] = 1.0;
-                r[3] = x[1];
-                r[4] = -x[0];
-            }
-            _ => r[d] = 1.0,
-        }
-    }
-    r
-}
-
-/// Rank of the row set (Gaussian elimination with partial pivoting, relative tolerance).
-fn rank(rows: &mut [[f64; 6]], cols: usize) -> usize {
-    let scale = rows
-        .iter()
-        .flat_map(|r| r[..cols].iter())
-        .fold(1.0f64, |m, v| m.max(v.abs()));
-    let tol = 1e-10 * scale;
-    let mut r = 0;
-    for c in 0..cols {
-        let Some(pivot) = (r..rows.len())
-            .filter(|&i| rows[i][c].abs() > tol)
-            .max_by(|&a, &b| rows[a][c].abs().total_cmp(&rows[b][c].abs()))
-        else {
-            continue;
-        };
-        rows.swap(r, pivot);
-        let pr = rows[r];
-        for i in r + 1..rows.len() {
-            let f = rows[i][c] / pr[c];
-            if f != 0.0 {
-                for k in c..cols {
-                    rows[i][k] -= f * pr[k];
-                }
-            }
-        }
-        r += 1;
-        if r == rows.len() {
-            break;
-        }
-    }
-    r
+    crate::rigid::free_motions(problem.lattice.dim, &dofs).0 == 0
 }
 
 #[cfg(test)]
