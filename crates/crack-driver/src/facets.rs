@@ -9,7 +9,9 @@
 //! - 3D: a planar convex polygon, which the file does not store. [`facets_of`] computes it
 //!   with [`lattice_mesh::facet_polygons`] from the file's nuclei (`/mesh/nuclei`, stored to
 //!   full precision) and the box of the run's configuration (the `config` attribute, box side
-//!   `cells[d] · h`). Only the cells of the requested bonds are built; the tessellation
+//!   `cells[d] · h`; for a specimen cut from the box by a `[geometry]` shape, with the
+//!   box's other nuclei regenerated from the seed, since they clip the kept cells). Only
+//!   the cells of the requested bonds are built; the tessellation
 //!   depends on nothing but the nuclei and the box, not on the random generator that drew
 //!   the nuclei. Every polygon is then checked against the file: its area must equal the
 //!   stored `facet_measure` within a relative 1e-9 and its area centroid the stored
@@ -140,7 +142,7 @@ pub fn facets_of(meta: &RunMeta, mesh: &MeshData, bonds: &[usize]) -> Facets {
     let stored_box = stored_box(meta, mesh);
     let polygons = match (dim, &stored_box) {
         (2, _) => Ok(bonds.iter().map(|&b| segment(mesh, b).to_vec()).collect()),
-        (_, Ok((extent, h))) => voronoi_polygons(mesh, &bonds, *extent, *h),
+        (_, Ok(stored)) => voronoi_polygons(mesh, &bonds, stored),
         (_, Err(reason)) => Err(reason.clone()),
     };
     let (shape, polygons) = match polygons {
@@ -159,16 +161,26 @@ pub fn facets_of(meta: &RunMeta, mesh: &MeshData, bonds: &[usize]) -> Facets {
     }
     Facets {
         shape,
-        extent: stored_box.ok().map(|(e, _)| e),
+        extent: stored_box.ok().map(|s| s.extent),
         bonds,
         offsets,
         vertices,
     }
 }
 
+/// The box of a file's stored configuration and the nuclei its facets are recomputed with.
+struct StoredBox {
+    extent: [f64; 3],
+    h: f64,
+    /// For a `[geometry]` specimen: every nucleus of the box (the dropped ones still clip
+    /// the kept cells), and the box index of each of the file's particles.
+    whole: Option<(Vec<[f64; 3]>, Vec<u32>)>,
+}
+
 /// The box extent and cell size of the file's stored configuration, checked against its
-/// nuclei.
-fn stored_box(meta: &RunMeta, mesh: &MeshData) -> Result<([f64; 3], f64), String> {
+/// nuclei; for a specimen cut from the box by a shape, the box's nuclei regenerated from
+/// the seed and checked bit for bit against the file's.
+fn stored_box(meta: &RunMeta, mesh: &MeshData) -> Result<StoredBox, String> {
     let config: RunConfig = toml::from_str(&meta.config_toml)
         .map_err(|e| format!("the file has no readable run configuration ({e})"))?;
     let p = &config.problem;
@@ -179,29 +191,72 @@ fn stored_box(meta: &RunMeta, mesh: &MeshData) -> Result<([f64; 3], f64), String
             p.dim, p.cells, p.h
         ));
     }
-    let count: u64 = p.cells.iter().map(|&c| u64::from(c)).product();
-    if count != mesh.nuclei.len() as u64 {
-        return Err(format!(
-            "the configuration's {count} cells are not the file's {} particles",
-            mesh.nuclei.len()
-        ));
-    }
     let mut extent = [0.0; 3];
     for d in 0..dim {
         extent[d] = f64::from(p.cells[d]) * p.h;
     }
-    Ok((extent, p.h))
+    let count: u64 = p.cells.iter().map(|&c| u64::from(c)).product();
+    if config.geometry.is_box() {
+        if count != mesh.nuclei.len() as u64 {
+            return Err(format!(
+                "the configuration's {count} cells are not the file's {} particles",
+                mesh.nuclei.len()
+            ));
+        }
+        return Ok(StoredBox {
+            extent,
+            h: p.h,
+            whole: None,
+        });
+    }
+    let mut cells = [1u32; 3];
+    cells[..dim].copy_from_slice(&p.cells);
+    let spec = lattice_mesh::BoxSpec {
+        dim,
+        cells,
+        h: p.h,
+        disorder: p.disorder,
+        seed: p.seed,
+    };
+    let all = lattice_mesh::box_nuclei(&spec).map_err(|e| e.to_string())?;
+    let index: Vec<u32> = (0..all.len() as u32)
+        .filter(|&q| config.geometry.contains(all[q as usize]))
+        .collect();
+    let same = index.len() == mesh.nuclei.len()
+        && index
+            .iter()
+            .zip(&mesh.nuclei)
+            .all(|(&q, x)| all[q as usize] == *x);
+    if !same {
+        return Err(
+            "the file's nuclei are not those of its configuration's box inside its geometry".into(),
+        );
+    }
+    Ok(StoredBox {
+        extent,
+        h: p.h,
+        whole: Some((all, index)),
+    })
 }
 
 /// The recomputed 3D polygons of `bonds`, checked against the file's measures and centroids.
 fn voronoi_polygons(
     mesh: &MeshData,
     bonds: &[usize],
-    extent: [f64; 3],
-    h: f64,
+    stored: &StoredBox,
 ) -> Result<Vec<Vec<[f64; 3]>>, String> {
-    let pairs: Vec<[u32; 2]> = bonds.iter().map(|&b| mesh.bonds[b]).collect();
-    let polygons = lattice_mesh::facet_polygons(extent, &mesh.nuclei, &pairs)
+    let (extent, h) = (stored.extent, stored.h);
+    let (nuclei, pairs): (&[[f64; 3]], Vec<[u32; 2]>) = match &stored.whole {
+        None => (&mesh.nuclei, bonds.iter().map(|&b| mesh.bonds[b]).collect()),
+        Some((all, index)) => (
+            all,
+            bonds
+                .iter()
+                .map(|&b| mesh.bonds[b].map(|p| index[p as usize]))
+                .collect(),
+        ),
+    };
+    let polygons = lattice_mesh::facet_polygons(extent, nuclei, &pairs)
         .map_err(|e| format!("the facets cannot be recomputed: {e}"))?;
     for (&b, polygon) in bonds.iter().zip(&polygons) {
         let (area, centroid) = area_centroid(polygon);

@@ -221,6 +221,17 @@ pub fn generate(spec: &BoxSpec) -> Result<Lattice, MeshError> {
     generate_with(spec, Backend::default_for(spec.dim))
 }
 
+/// The nuclei of the lattice of `spec` (those [`generate`] tessellates), without the
+/// tessellation: what the facets of a lattice cut from the box by a [`Shape`] are
+/// recomputed with.
+///
+/// # Errors
+/// [`MeshError::InvalidSpec`] if `spec` fails [`BoxSpec::validate`].
+pub fn box_nuclei(spec: &BoxSpec) -> Result<Vec<[f64; 3]>, MeshError> {
+    let count = spec.validate()?;
+    Ok(nuclei::grid_nuclei(spec, count))
+}
+
 /// Like [`generate`], with an explicit tessellation backend.
 ///
 /// # Errors
