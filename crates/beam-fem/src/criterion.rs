@@ -16,6 +16,11 @@
 //! returns the paper's `α = 1/P(1)`, which is exact only when one of the two terms
 //! vanishes or P is linear in the load. Both give `+∞` when `a = b = 0`.
 //!
+//! With strength disorder ([`crate::strength`]) bond `b` has the thresholds `x_b·ε_cr` and
+//! `x_b·θ_cr`: [`PaperCriterion::scaled`] is its criterion, and it breaks at
+//! `(ε/(x_b ε_cr))² + |Δθ|/(x_b θ_cr) ≥ 1`, e.g. in pure tension when its strain reaches
+//! `x_b·ε_cr`.
+//!
 //! # References
 //!
 //! * H. J. Herrmann, A. Hansen, S. Roux (1989), "Fracture of disordered, elastic lattices
@@ -161,6 +166,29 @@ impl PaperCriterion {
         }
     }
 
+    /// The criterion of a bond whose thresholds are `factor` times these: `factor·ε_cr`,
+    /// `factor·θ_cr`, the same mode (strength disorder, [`crate::strength`]). A factor of 1
+    /// gives `self` bit for bit.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use beam_fem::{BreakingCriterion, CriterionMode, PaperCriterion};
+    /// let c = PaperCriterion { eps_cr: 1e-3, theta_cr: 1e-2, mode: CriterionMode::Exact };
+    /// // A bond 20 % stronger breaks in pure tension at a strain of 1.2e-3.
+    /// let strong = c.scaled(1.2);
+    /// assert_eq!(strong.value(1.2 * 1e-3, 0.0), 1.0);
+    /// assert!(strong.value(1.1e-3, 0.0) < 1.0);
+    /// ```
+    #[inline]
+    pub fn scaled(&self, factor: f64) -> Self {
+        Self {
+            eps_cr: self.eps_cr * factor,
+            theta_cr: self.theta_cr * factor,
+            mode: self.mode,
+        }
+    }
+
     #[inline]
     fn terms(&self, strain: f64, rotation: f64) -> (f64, f64) {
         let r = strain / self.eps_cr;
@@ -235,4 +263,78 @@ pub fn critical_factors(
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper(mode: CriterionMode) -> PaperCriterion {
+        PaperCriterion {
+            eps_cr: 1e-3,
+            theta_cr: 1e-2,
+            mode,
+        }
+    }
+
+    /// A bond of factor x in pure tension (or pure rotation) reaches P = 1 exactly when its
+    /// strain is x·ε_cr (its rotation x·θ_cr), and not one ulp before; its critical load
+    /// factor under a unit strain s is x·ε_cr/s.
+    #[test]
+    fn a_bond_of_factor_x_breaks_when_its_strain_reaches_x_eps_cr() {
+        let base = paper(CriterionMode::Exact);
+        for x in [0.37, 0.8, 1.0, 1.25, 3.5] {
+            let c = base.scaled(x);
+            let eps = x * base.eps_cr;
+            assert_eq!(c.value(eps, 0.0), 1.0, "x = {x}");
+            assert!(c.value(eps * (1.0 - f64::EPSILON), 0.0) < 1.0, "x = {x}");
+            assert!(
+                c.value(eps * (1.0 + 2.0 * f64::EPSILON), 0.0) > 1.0,
+                "x = {x}"
+            );
+            assert!(
+                c.value(-eps * (1.0 - f64::EPSILON), 0.0) < 1.0,
+                "x = {x}, compression"
+            );
+            let theta = x * base.theta_cr;
+            assert_eq!(c.value(0.0, theta), 1.0, "x = {x}");
+            assert!(c.value(0.0, theta * (1.0 - f64::EPSILON)) < 1.0, "x = {x}");
+            for s in [1e-6, 3e-5, 2e-4] {
+                let lambda = c.critical_factor(s, 0.0);
+                let want = eps / s;
+                assert!(
+                    (lambda - want).abs() <= 4.0 * f64::EPSILON * want,
+                    "x = {x}, s = {s}"
+                );
+            }
+        }
+        // Factor 1 is the undisordered criterion, bit for bit.
+        assert_eq!(base.scaled(1.0), base);
+    }
+
+    /// The exact critical factor is homogeneous: scaling both thresholds by x scales the
+    /// root of aλ² + bλ = 1 by x, whatever the mix of strain and rotation.
+    #[test]
+    fn scaling_the_thresholds_scales_the_exact_critical_factor() {
+        let base = paper(CriterionMode::Exact);
+        for (strain, rotation) in [(1e-4, 0.0), (0.0, 3e-3), (2e-4, 1e-3), (-5e-5, 4e-4)] {
+            let lambda = base.critical_factor(strain, rotation);
+            for x in [0.5, 0.9, 1.7] {
+                let scaled = base.scaled(x).critical_factor(strain, rotation);
+                let want = x * lambda;
+                assert!(
+                    (scaled - want).abs() <= 4.0 * f64::EPSILON * want,
+                    "({strain}, {rotation}), x = {x}: {scaled} vs {want}"
+                );
+                // At that load the bond is exactly at its (scaled) threshold.
+                let p = base.scaled(x).value(scaled * strain, scaled * rotation);
+                assert!((p - 1.0).abs() <= 8.0 * f64::EPSILON, "P = {p}");
+            }
+        }
+        // The linear mode keeps its 1/P with the scaled thresholds.
+        let linear = paper(CriterionMode::Linear).scaled(2.0);
+        let p = (1e-4f64 / 2e-3).powi(2) + 1e-3 / 2e-2;
+        let alpha = linear.critical_factor(1e-4, 1e-3);
+        assert!((alpha - 1.0 / p).abs() <= 4.0 * f64::EPSILON / p);
+    }
 }

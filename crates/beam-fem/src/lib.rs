@@ -13,6 +13,8 @@
 //!   those of [`cholesky_updown`], which the solvers read;
 //! * bond strains and relative rotations, the breaking criterion of eq. \[1\] and the
 //!   elastic-prediction search `α_min` (paper section 2.2.2, step 3) ([`criterion`]);
+//! * per-bond random factors on the breaking thresholds, uniform or Weibull of unit mean
+//!   ([`strength`]);
 //! * a calibration of `(E_b, inertia_factor)` against macroscopic `(E, ν)` from a
 //!   simulated uniaxial tension test ([`calibration`]), using the sparse Cholesky factor of
 //!   [`cholesky_updown`].
@@ -84,6 +86,7 @@ pub mod dirichlet;
 pub mod element;
 pub mod model;
 pub mod section;
+pub mod strength;
 
 pub use assembly::{
     assemble, assemble_rows, bond_removal, element_forces, full_nnz, load_vector,
@@ -97,6 +100,7 @@ pub use criterion::{
 pub use dirichlet::full_displacement;
 pub use element::BeamElement;
 pub use model::{BeamModel, BeamOptions, Neighbour};
+pub use strength::{StrengthLaw, strength_factors};
 
 /// Beam material, the same for all beams (paper 2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
