@@ -6,10 +6,12 @@
 //! Any other box problem is a TOML file of the same shape (`crack run --config F.toml`);
 //! `crack config --problem p0` prints a complete example.
 //!
-//! A configuration may add straight pre-cuts, `[[notch]]` tables with `from = [x, y]` and
-//! `to = [x, y]` (2D only; see [`NotchConfig`]): every bond whose nucleus-to-nucleus
-//! segment a notch crosses is left out of the lattice before the run, so the cut is a slit
-//! of one bond's width whatever the mesh. `data/configs/notched.toml` is an example.
+//! A configuration may add pre-cuts, `[[notch]]` tables ([`NotchConfig`]): in 2D a segment,
+//! `from = [x, y]` and `to = [x, y]` ([`SegmentNotch`]); in 3D a rectangle,
+//! `corner = [x, y, z]` and `edges = [[ax, ay, az], [bx, by, bz]]` ([`RectangleNotch`]).
+//! Every bond whose two nuclei a notch separates is left out of the lattice before the run,
+//! so the cut is a slit of one bond's width whatever the mesh. `data/configs/notched.toml`
+//! (2D) and `data/configs/notched-3d.toml` (3D) are examples.
 //!
 //! # Commentary
 //! The paper gives neither the beam material nor the breaking thresholds. Our defaults
@@ -31,7 +33,7 @@ pub struct RunConfig {
     pub boundary: Vec<BoundaryCondition>,
     #[serde(default)]
     pub loading: LoadingConfig,
-    /// Straight pre-cuts whose bonds are removed before the run (none by default).
+    /// Pre-cuts whose bonds are removed before the run (none by default).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notch: Vec<NotchConfig>,
 }
@@ -133,7 +135,124 @@ pub struct BoundaryCondition {
     pub value: f64,
 }
 
-/// A straight notch (pre-cut) from `from` to `to`, in the box's coordinates (2D only).
+/// A `[[notch]]` pre-cut: a segment in 2D, a rectangle in 3D. A bond is cut when the notch
+/// separates its two nuclei ([`NotchConfig::cuts`]); the tie rules are those of each kind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "NotchTable", into = "NotchTable")]
+pub enum NotchConfig {
+    /// `from`, `to` (2D).
+    Segment(SegmentNotch),
+    /// `corner`, `edges` (3D).
+    Rectangle(RectangleNotch),
+}
+
+impl NotchConfig {
+    /// The space dimension of the notch: 2 for a segment, 3 for a rectangle.
+    pub fn dim(&self) -> usize {
+        match self {
+            Self::Segment(_) => 2,
+            Self::Rectangle(_) => 3,
+        }
+    }
+
+    /// Whether the notch cuts the bond between nuclei `a` and `b`.
+    ///
+    /// # Panics
+    /// As [`SegmentNotch::cuts`] and [`RectangleNotch::cuts`], on too few coordinates (a
+    /// validated configuration has enough).
+    #[track_caller]
+    pub fn cuts(&self, a: [f64; 3], b: [f64; 3]) -> bool {
+        match self {
+            Self::Segment(n) => n.cuts(a, b),
+            Self::Rectangle(n) => n.cuts(a, b),
+        }
+    }
+
+    /// Its points and vectors scaled by `ratio` per axis (an affine map of the box, which
+    /// maps a segment to a segment and a rectangle to a parallelogram).
+    fn scale(&mut self, ratio: &[f64]) {
+        let scale = |v: &mut Vec<f64>| {
+            for (x, r) in v.iter_mut().zip(ratio) {
+                *x *= r;
+            }
+        };
+        match self {
+            Self::Segment(n) => {
+                scale(&mut n.from);
+                scale(&mut n.to);
+            }
+            Self::Rectangle(n) => {
+                scale(&mut n.corner);
+                n.edges.iter_mut().for_each(scale);
+            }
+        }
+    }
+}
+
+/// The TOML form of a [`NotchConfig`]: one table whose keys say the kind, read as a struct
+/// so that an unknown key, a missing one or a mix of the two kinds is an error naming it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NotchTable {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    from: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    to: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    corner: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    edges: Option<Vec<Vec<f64>>>,
+}
+
+impl TryFrom<NotchTable> for NotchConfig {
+    type Error = String;
+
+    fn try_from(t: NotchTable) -> Result<Self, String> {
+        let segment = t.from.is_some() || t.to.is_some();
+        let rectangle = t.corner.is_some() || t.edges.is_some();
+        match (segment, rectangle) {
+            (false, false) => Err("notch: give `from` and `to` (a 2D segment) or `corner` \
+                                   and `edges` (a 3D rectangle)"
+                .into()),
+            (true, true) => Err("notch: `from`/`to` (a 2D segment) and `corner`/`edges` \
+                                 (a 3D rectangle) cannot be mixed in one notch"
+                .into()),
+            (true, false) => match (t.from, t.to) {
+                (Some(from), Some(to)) => Ok(Self::Segment(SegmentNotch { from, to })),
+                (None, _) => Err("notch: a segment needs `from` as well as `to`".into()),
+                (_, None) => Err("notch: a segment needs `to` as well as `from`".into()),
+            },
+            (false, true) => match (t.corner, t.edges) {
+                (Some(corner), Some(edges)) => {
+                    Ok(Self::Rectangle(RectangleNotch { corner, edges }))
+                }
+                (None, _) => Err("notch: a rectangle needs `corner` as well as `edges`".into()),
+                (_, None) => Err("notch: a rectangle needs `edges` as well as `corner`".into()),
+            },
+        }
+    }
+}
+
+impl From<NotchConfig> for NotchTable {
+    fn from(n: NotchConfig) -> Self {
+        match n {
+            NotchConfig::Segment(SegmentNotch { from, to }) => Self {
+                from: Some(from),
+                to: Some(to),
+                corner: None,
+                edges: None,
+            },
+            NotchConfig::Rectangle(RectangleNotch { corner, edges }) => Self {
+                from: None,
+                to: None,
+                corner: Some(corner),
+                edges: Some(edges),
+            },
+        }
+    }
+}
+
+/// A straight notch (pre-cut) from `from` to `to`, in the box's coordinates (2D).
 ///
 /// A bond is cut when its two nuclei lie strictly on opposite sides of the notch's line
 /// and the notch segment, end points included, meets the segment between them: the notch
@@ -143,24 +262,24 @@ pub struct BoundaryCondition {
 /// # Example
 ///
 /// ```
-/// use crack_driver::config::NotchConfig;
+/// use crack_driver::config::SegmentNotch;
 ///
 /// // A vertical cut at x = 2 from the bottom face up to y = 1.5.
-/// let notch = NotchConfig { from: vec![2.0, 0.0], to: vec![2.0, 1.5] };
+/// let notch = SegmentNotch { from: vec![2.0, 0.0], to: vec![2.0, 1.5] };
 /// assert!(notch.cuts([1.5, 0.5, 0.0], [2.5, 0.5, 0.0]));
 /// assert!(!notch.cuts([1.5, 2.5, 0.0], [2.5, 2.5, 0.0])); // above the tip
 /// assert!(!notch.cuts([1.5, 0.5, 0.0], [1.5, 1.5, 0.0])); // parallel, same side
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct NotchConfig {
+pub struct SegmentNotch {
     /// One end, `[x, y]`.
     pub from: Vec<f64>,
     /// The other end, `[x, y]`.
     pub to: Vec<f64>,
 }
 
-impl NotchConfig {
+impl SegmentNotch {
     /// Whether the notch cuts the bond between nuclei `a` and `b` (x and y are used).
     ///
     /// # Panics
@@ -182,6 +301,95 @@ impl NotchConfig {
         let separated = (sa > 0.0 && sb < 0.0) || (sa < 0.0 && sb > 0.0);
         // With a and b strictly on either side, p and q cannot both lie on line ab.
         separated && orient(a, b, p) * orient(a, b, q) <= 0.0
+    }
+}
+
+/// A planar notch (pre-cut) in 3D: the parallelogram of the points `corner + s·a + t·b`,
+/// `0 ≤ s, t ≤ 1`, for the two edge vectors `edges = [a, b]`, in the box's coordinates. It
+/// is a rectangle when `a ⊥ b`; resizing the box with `--cells` scales each axis, which
+/// shears a rectangle with oblique edges into a parallelogram, so any two edges that are
+/// neither zero nor parallel are accepted.
+///
+/// A bond is cut when its two nuclei lie strictly on opposite sides of the notch's plane
+/// and the segment between them meets the closed parallelogram (edges and corners
+/// included): the notch separates the two nuclei. A nucleus exactly on the plane keeps all
+/// its bonds, so a notch through a layer of nuclei of a regular grid cuts nothing rather
+/// than everything (as [`SegmentNotch`] along a row).
+///
+/// # Example
+///
+/// ```
+/// use crack_driver::config::RectangleNotch;
+///
+/// // The square z = 1, 0 ≤ x, y ≤ 2.
+/// let notch = RectangleNotch {
+///     corner: vec![0.0, 0.0, 1.0],
+///     edges: vec![vec![2.0, 0.0, 0.0], vec![0.0, 2.0, 0.0]],
+/// };
+/// assert!(notch.cuts([0.5, 0.5, 0.5], [0.5, 0.5, 1.5]));
+/// assert!(notch.cuts([2.0, 2.0, 0.5], [2.0, 2.0, 1.5])); // through its corner
+/// assert!(!notch.cuts([2.5, 0.5, 0.5], [2.5, 0.5, 1.5])); // beside it
+/// assert!(!notch.cuts([0.5, 0.5, 1.0], [0.5, 0.5, 2.0])); // a nucleus on the plane
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RectangleNotch {
+    /// One corner, `[x, y, z]`.
+    pub corner: Vec<f64>,
+    /// The two edge vectors from the corner, `[[ax, ay, az], [bx, by, bz]]`.
+    pub edges: Vec<Vec<f64>>,
+}
+
+impl RectangleNotch {
+    /// The four corners in order around the parallelogram: `c`, `c + a`, `c + a + b`,
+    /// `c + b`.
+    ///
+    /// # Panics
+    /// If `corner` or an edge has fewer than three coordinates, or there are fewer than two
+    /// edges (a validated configuration has exactly these).
+    #[track_caller]
+    pub fn vertices(&self) -> [[f64; 3]; 4] {
+        assert!(
+            self.corner.len() >= 3
+                && self.edges.len() >= 2
+                && self.edges.iter().all(|e| e.len() >= 3),
+            "a rectangle notch needs a corner and two edges of three coordinates"
+        );
+        let c = [self.corner[0], self.corner[1], self.corner[2]];
+        let (a, b) = (&self.edges[0], &self.edges[1]);
+        let shift = |p: [f64; 3], v: &[f64]| [p[0] + v[0], p[1] + v[1], p[2] + v[2]];
+        [c, shift(c, a), shift(shift(c, a), b), shift(c, b)]
+    }
+
+    /// Whether the notch cuts the bond between nuclei `a` and `b`.
+    ///
+    /// # Panics
+    /// As [`RectangleNotch::vertices`].
+    #[track_caller]
+    pub fn cuts(&self, a: [f64; 3], b: [f64; 3]) -> bool {
+        let p = self.vertices();
+        let sub = |u: [f64; 3], v: [f64; 3]| [u[0] - v[0], u[1] - v[1], u[2] - v[2]];
+        let cross = |u: [f64; 3], v: [f64; 3]| {
+            [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ]
+        };
+        let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        let edge = |k: usize| [self.edges[k][0], self.edges[k][1], self.edges[k][2]];
+        let normal = cross(edge(0), edge(1));
+        let (sa, sb) = (dot(normal, sub(a, p[0])), dot(normal, sub(b, p[0])));
+        let separated = (sa > 0.0 && sb < 0.0) || (sa < 0.0 && sb > 0.0);
+        if !separated {
+            return false;
+        }
+        // The line ab meets the closed convex polygon when it passes on the same side of
+        // (or through) each of its edges: the signed volumes of (edge, ab) share a sign.
+        let d = sub(b, a);
+        let volume = |k: usize| dot(cross(sub(p[k], a), sub(p[(k + 1) % 4], a)), d);
+        let v = [volume(0), volume(1), volume(2), volume(3)];
+        v.iter().all(|&x| x >= 0.0) || v.iter().all(|&x| x <= 0.0)
     }
 }
 
@@ -546,51 +754,34 @@ impl RunConfig {
         Ok(())
     }
 
-    /// Notches: 2D only, two finite coordinates per end, inside the box (closed, with a
-    /// rounding slack of 1e-9 of the box size so that points moved by [`Self::scale_cells`]
-    /// onto a face stay valid), and of positive length.
+    /// Notches: of the problem's dimension (segments in 2D, rectangles in 3D), with finite
+    /// points inside the box (closed, with a rounding slack of 1e-9 of the box size so that
+    /// points moved by [`Self::scale_cells`] onto a face stay valid), and not degenerate (a
+    /// segment of positive length, a rectangle of two edges that are neither zero nor
+    /// parallel).
     fn validate_notches(&self) -> Result<(), ConfigError> {
         let p = &self.problem;
-        let bad = |m: String| Err(ConfigError::Invalid(m));
+        let extent: Vec<f64> = p.cells.iter().map(|&c| c as f64 * p.h).collect();
         for (k, n) in self.notch.iter().enumerate() {
-            if p.dim != 2 {
-                return bad(format!(
-                    "notch[{k}]: notches are supported in 2D only (problem.dim = {})",
+            if n.dim() != p.dim {
+                let (kind, other) = match n {
+                    NotchConfig::Segment(_) => (
+                        "`from`/`to` segments are 2D only",
+                        "a 3D notch is a rectangle: `corner` and `edges`",
+                    ),
+                    NotchConfig::Rectangle(_) => (
+                        "`corner`/`edges` rectangles are 3D only",
+                        "a 2D notch is a segment: `from` and `to`",
+                    ),
+                };
+                return Err(ConfigError::Invalid(format!(
+                    "notch[{k}]: {kind} (problem.dim = {}); {other}",
                     p.dim
-                ));
+                )));
             }
-            let extent: Vec<f64> = p.cells.iter().map(|&c| c as f64 * p.h).collect();
-            for (name, point) in [("from", &n.from), ("to", &n.to)] {
-                if point.len() != p.dim || point.iter().any(|x| !x.is_finite()) {
-                    return bad(format!(
-                        "notch[{k}].{name} = {point:?} must have {} finite coordinates",
-                        p.dim
-                    ));
-                }
-                let slack = 1e-9 * extent.iter().fold(0.0f64, |m, &e| m.max(e));
-                if point
-                    .iter()
-                    .zip(&extent)
-                    .any(|(&x, &e)| x < -slack || x > e + slack)
-                {
-                    return bad(format!(
-                        "notch[{k}].{name} = {point:?} lies outside the box [0, {}] × [0, {}]",
-                        extent[0], extent[1]
-                    ));
-                }
-            }
-            let length = n
-                .from
-                .iter()
-                .zip(&n.to)
-                .map(|(a, b)| (b - a).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            if length <= 1e-9 * p.h {
-                return bad(format!(
-                    "notch[{k}]: from = to = {:?}, the notch has no length",
-                    n.from
-                ));
+            match n {
+                NotchConfig::Segment(n) => validate_segment(k, n, &extent, p.h)?,
+                NotchConfig::Rectangle(n) => validate_rectangle(k, n, &extent, p.h)?,
             }
         }
         Ok(())
@@ -620,11 +811,7 @@ impl RunConfig {
             }
         }
         for n in &mut self.notch {
-            for point in [&mut n.from, &mut n.to] {
-                for d in 0..dim.min(point.len()) {
-                    point[d] *= ratio[d];
-                }
-            }
+            n.scale(&ratio);
         }
         self.problem.cells = cells.to_vec();
         Ok(())
@@ -634,6 +821,111 @@ impl RunConfig {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
     }
+}
+
+/// `notch[k].name = point` has `extent.len()` finite coordinates inside the box
+/// `[0, extent]` (closed, with a slack of 1e-9 of the largest extent).
+fn validate_notch_point(
+    k: usize,
+    name: &str,
+    point: &[f64],
+    extent: &[f64],
+) -> Result<(), ConfigError> {
+    let dim = extent.len();
+    if point.len() != dim || point.iter().any(|x| !x.is_finite()) {
+        return Err(ConfigError::Invalid(format!(
+            "notch[{k}].{name} = {point:?} must have {dim} finite coordinates"
+        )));
+    }
+    let slack = 1e-9 * extent.iter().fold(0.0f64, |m, &e| m.max(e));
+    if point
+        .iter()
+        .zip(extent)
+        .any(|(&x, &e)| x < -slack || x > e + slack)
+    {
+        let sides: Vec<String> = extent.iter().map(|e| format!("[0, {e}]")).collect();
+        return Err(ConfigError::Invalid(format!(
+            "notch[{k}].{name} = {point:?} lies outside the box {}",
+            sides.join(" × ")
+        )));
+    }
+    Ok(())
+}
+
+/// A 2D notch: both ends in the box, of positive length (above 1e-9·h).
+fn validate_segment(k: usize, n: &SegmentNotch, extent: &[f64], h: f64) -> Result<(), ConfigError> {
+    validate_notch_point(k, "from", &n.from, extent)?;
+    validate_notch_point(k, "to", &n.to, extent)?;
+    let length = n
+        .from
+        .iter()
+        .zip(&n.to)
+        .map(|(a, b)| (b - a).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    if length <= 1e-9 * h {
+        return Err(ConfigError::Invalid(format!(
+            "notch[{k}]: from = to = {:?}, the notch has no length",
+            n.from
+        )));
+    }
+    Ok(())
+}
+
+/// A 3D notch: a corner of three finite coordinates, two edges of three, each longer than
+/// 1e-9·h, not parallel (the sine of their angle above 1e-9), all four corners in the box.
+fn validate_rectangle(
+    k: usize,
+    n: &RectangleNotch,
+    extent: &[f64],
+    h: f64,
+) -> Result<(), ConfigError> {
+    let bad = |m: String| Err(ConfigError::Invalid(m));
+    validate_notch_point(k, "corner", &n.corner, extent)?;
+    if n.edges.len() != 2 {
+        return bad(format!(
+            "notch[{k}].edges has {} entries, expected 2 edge vectors [[ax, ay, az], [bx, by, bz]]",
+            n.edges.len()
+        ));
+    }
+    for (i, e) in n.edges.iter().enumerate() {
+        if e.len() != 3 || e.iter().any(|x| !x.is_finite()) {
+            return bad(format!(
+                "notch[{k}].edges[{i}] = {e:?} must have 3 finite coordinates"
+            ));
+        }
+    }
+    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let (a, b) = (&n.edges[0], &n.edges[1]);
+    let (la, lb) = (norm([a[0], a[1], a[2]]), norm([b[0], b[1], b[2]]));
+    for (i, l) in [la, lb].into_iter().enumerate() {
+        if l <= 1e-9 * h {
+            return bad(format!(
+                "notch[{k}].edges[{i}] = {:?} has no length, the rectangle no area",
+                n.edges[i]
+            ));
+        }
+    }
+    let area = norm([
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]);
+    if area <= 1e-9 * la * lb {
+        return bad(format!(
+            "notch[{k}].edges = {:?} are parallel, the rectangle has no area",
+            n.edges
+        ));
+    }
+    let names = [
+        "corner + edges[0]",
+        "corner + edges[0] + edges[1]",
+        "corner + edges[1]",
+    ];
+    for (name, v) in names.iter().zip(&n.vertices()[1..]) {
+        validate_notch_point(k, name, v, extent)?;
+    }
+    Ok(())
 }
 
 /// Selection `select` of `boundary[k]` in a `dim`-dimensional box: a known face, and for

@@ -63,6 +63,9 @@ enum Command {
         factor: bool,
     },
     /// Print the configuration of a problem as TOML (a starting point for --config).
+    ///
+    /// Optional keys are printed only when set: `[[notch]]` pre-cuts (`from`, `to` in 2D;
+    /// `corner`, `edges` in 3D); see docs/model.md.
     Config {
         #[command(flatten)]
         problem: ProblemArgs,

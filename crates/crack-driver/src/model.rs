@@ -4,7 +4,7 @@
 //! Everything a run derives from the configuration alone lives here, so that a resumed
 //! run rebuilds exactly the same state. That includes the notches: their bonds are taken
 //! out of the lattice before the beam model is built, so they are in no stiffness, never
-//! break and are absent from the result file's `/mesh/bonds` (the notch ends stay in its
+//! break and are absent from the result file's `/mesh/bonds` (the notches stay in its
 //! `config` attribute).
 
 use std::ops::Range;
@@ -455,18 +455,41 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> Result<Vec<Prescribed
 
 /// Removes the bonds the notches of `config` cut from `lattice` and returns them.
 ///
-/// A notch that cuts a part of the specimen off is an error rather than a fragment: the
-/// part would make `K^0` singular before the first solve, where the run's fragment
-/// handling (which acts on broken bonds) does not reach.
+/// A notch that cuts no bond is allowed, as a segment along a row of nuclei of a regular
+/// grid does (see [`crate::config::SegmentNotch`]), and logged as a warning. A notch that
+/// cuts a part of the specimen off is an error rather than a fragment: the part would make
+/// `K^0` singular before the first solve, where the run's fragment handling (which acts on
+/// broken bonds) does not reach.
 fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> Result<Vec<Bond>, DriverError> {
     if config.notch.is_empty() {
         return Ok(Vec::new());
     }
     let nuclei = &lattice.nuclei;
-    let (cut, kept): (Vec<Bond>, Vec<Bond>) = lattice.bonds.iter().partition(|b| {
-        let (a, c) = (nuclei[b.i as usize], nuclei[b.j as usize]);
-        config.notch.iter().any(|n| n.cuts(a, c))
-    });
+    let mut per_notch = vec![0usize; config.notch.len()];
+    let cut: Vec<bool> = lattice
+        .bonds
+        .iter()
+        .map(|b| {
+            let (a, c) = (nuclei[b.i as usize], nuclei[b.j as usize]);
+            let mut any = false;
+            for (count, n) in per_notch.iter_mut().zip(&config.notch) {
+                if n.cuts(a, c) {
+                    *count += 1;
+                    any = true;
+                }
+            }
+            any
+        })
+        .collect();
+    for (k, &count) in per_notch.iter().enumerate() {
+        if count == 0 {
+            tracing::warn!("notch[{k}] separates no bond's nuclei: it cuts nothing");
+        }
+    }
+    let mut flags = cut.iter();
+    let (cut, kept): (Vec<Bond>, Vec<Bond>) = std::mem::take(&mut lattice.bonds)
+        .into_iter()
+        .partition(|_| *flags.next().expect("one flag per bond"));
     lattice.bonds = kept;
     let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
     let conn =

@@ -11,7 +11,7 @@
 //! | `cracks.vtu`       | facet vertices           | a facet per broken bond  | cell: `bond`, `break_step`, `facet_measure` |
 //! | `crack.pvd`        | —                        | —                        | time series of `cracks_KKKK.vtu` |
 //! | `cracks_KKKK.vtu`  | as `cracks.vtu`          | bonds broken after `K` steps | as `cracks.vtu` |
-//! | `notch.vtu`        | notch ends               | a line per notch         | cell: `notch` |
+//! | `notch.vtu`        | notch ends or corners    | a line per 2D notch, a quadrilateral (`VTK_POLYGON`) per 3D one | cell: `notch` |
 //!
 //! `notch.vtu` is written by [`write_vtk`] only when the run's configuration (the file's
 //! `config` attribute) has `[[notch]]` cuts; the bonds they cut are in no other file, as
@@ -185,15 +185,32 @@ fn notches_of(config_toml: &str) -> Vec<NotchConfig> {
     toml::from_str::<Notches>(config_toml).map_or_else(|_| Vec::new(), |n| n.notch)
 }
 
+/// A line per 2D notch, a quadrilateral per 3D one.
 fn notch_vtu(notches: &[NotchConfig]) -> String {
     let mut piece = Piece::default();
+    let point = |p: &[f64]| {
+        let x = |d: usize| p.get(d).copied().unwrap_or(0.0);
+        [x(0), x(1), x(2)]
+    };
     for n in notches {
         let first = piece.points.len();
-        for p in [&n.from, &n.to] {
-            let x = |d: usize| p.get(d).copied().unwrap_or(0.0);
-            piece.points.push([x(0), x(1), x(2)]);
+        match n {
+            NotchConfig::Segment(s) => {
+                piece.points.extend([point(&s.from), point(&s.to)]);
+                piece.add_cell(VTK_LINE, [first, first + 1]);
+            }
+            NotchConfig::Rectangle(r) => {
+                // Padded like the segments' ends: the stored configuration of a file written
+                // by another program may not be a valid one.
+                let edge = |k: usize| point(r.edges.get(k).map_or(&[], |e| e.as_slice()));
+                let (c, a, b) = (point(&r.corner), edge(0), edge(1));
+                let at = |s: f64, t: f64| [0, 1, 2].map(|d| c[d] + s * a[d] + t * b[d]);
+                piece
+                    .points
+                    .extend([at(0.0, 0.0), at(1.0, 0.0), at(1.0, 1.0), at(0.0, 1.0)]);
+                piece.add_cell(VTK_POLYGON, first..first + 4);
+            }
         }
-        piece.add_cell(VTK_LINE, [first, first + 1]);
     }
     piece.cell_data = vec![Array::i64("notch", (0..notches.len() as i64).collect())];
     piece.to_xml()

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use crack_driver::config::{
     Algorithm, BoundaryCondition, ConfigError, LoadingConfig, MaterialConfig, NotchConfig,
-    ProblemConfig, RunConfig, Selection,
+    ProblemConfig, RectangleNotch, RunConfig, SegmentNotch, Selection,
 };
 use crack_driver::model::Problem;
 use proptest::prelude::*;
@@ -128,9 +128,48 @@ fn notch(nx: u32, ny: u32, h: f64) -> impl Strategy<Value = NotchConfig> {
         .prop_filter("a notch has a length", |(a, b)| {
             (a.0 - b.0).abs() + (a.1 - b.1).abs() > 1e-3
         })
-        .prop_map(move |(a, b)| NotchConfig {
-            from: vec![a.0 * lx, a.1 * ly],
-            to: vec![b.0 * lx, b.1 * ly],
+        .prop_map(move |(a, b)| {
+            NotchConfig::Segment(SegmentNotch {
+                from: vec![a.0 * lx, a.1 * ly],
+                to: vec![b.0 * lx, b.1 * ly],
+            })
+        })
+}
+
+/// A 3D notch inside the box `extent`: a parallelogram of random orientation about an
+/// interior centre, shrunk until its four corners are in the box, with edges neither short
+/// nor nearly parallel.
+fn rectangle(extent: [f64; 3]) -> impl Strategy<Value = NotchConfig> {
+    let unit3 = || [-1.0..=1.0f64, -1.0..=1.0f64, -1.0..=1.0f64];
+    (
+        [0.05..=0.95f64, 0.05..=0.95f64, 0.05..=0.95f64],
+        unit3(),
+        unit3(),
+    )
+        .prop_filter_map("edges of a parallelogram", move |(m, a, b)| {
+            let m: [f64; 3] = [0, 1, 2].map(|d| m[d] * extent[d]);
+            let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let cross = [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ];
+            if norm(cross) < 1e-2 * norm(a) * norm(b) {
+                return None;
+            }
+            // Largest k with |k(a_d ± b_d)/2| within the distance of m to the faces.
+            let k = (0..3)
+                .map(|d| m[d].min(extent[d] - m[d]) / (0.5 * (a[d].abs() + b[d].abs())))
+                .fold(f64::INFINITY, f64::min);
+            let (a, b) = (a.map(|x| k * x), b.map(|x| k * x));
+            let min_edge = 1e-6 * extent.iter().fold(f64::INFINITY, |m, &e| m.min(e));
+            if !(norm(a) > min_edge && norm(b) > min_edge) {
+                return None;
+            }
+            Some(NotchConfig::Rectangle(RectangleNotch {
+                corner: (0..3).map(|d| m[d] - 0.5 * (a[d] + b[d])).collect(),
+                edges: vec![a.to_vec(), b.to_vec()],
+            }))
         })
 }
 
@@ -152,7 +191,8 @@ fn valid_config(max_cells: u32) -> impl Strategy<Value = RunConfig> {
             let notches = if dim == 2 {
                 proptest::collection::vec(notch(cells[0], cells[1], h), 0..3).boxed()
             } else {
-                Just(Vec::new()).boxed()
+                let extent = [0, 1, 2].map(|d| f64::from(cells[d]) * h);
+                proptest::collection::vec(rectangle(extent), 0..3).boxed()
             };
             (
                 Just(ProblemConfig {
