@@ -17,7 +17,8 @@
 //!    at the two particles' dofs: the compliance each particle would have if its
 //!    neighbours did not move. That is an estimate (it underrates the compliance of a
 //!    particle whose neighbours move with it), like the `λ_min` inside `E`.
-//! 3. The paper's λ(ε, θ) decreases in `|ε|` and in `θ`, so every λ_b lies in
+//! 3. The paper's λ(ε, θ) decreases in `|ε|` and in `θ` (for the thresholds of each bond,
+//!    [`Problem::bond_criterion`]), so every λ_b lies in
 //!    `[λ(|ε|+E s_ε, θ+E s_θ), λ(|ε|−E s_ε, θ−E s_θ)]` (differences clamped at 0).
 //! 4. The step is certified when the upper end for the weakest bond of `u_i` is below
 //!    the lower end of every other bond, and its own interval is narrower than
@@ -107,7 +108,6 @@ impl Certifier {
         }
         self.checks += 1;
         let e = cert.energy_error;
-        let crit = &problem.criterion;
         // Weakest bond (λ, its interval) and the two smallest lower ends.
         let mut weakest: Option<(usize, f64, f64, f64)> = None;
         let mut lows = [(usize::MAX, f64::INFINITY); 2];
@@ -118,6 +118,8 @@ impl Certifier {
             let k = bond_kinematics_free(&problem.model, &problem.dofmap, cert.u, b);
             let (strain, rotation) = (k.strain.abs(), k.rotation);
             let (ds, dr) = (e * s.strain, e * s.rotation);
+            // The bond's own thresholds (strength disorder): λ stays decreasing in |ε| and θ.
+            let crit = problem.bond_criterion(b);
             let lambda = crit.critical_factor(strain, rotation);
             let low = crit.critical_factor(strain + ds, rotation + dr);
             if weakest.is_none_or(|(_, l, _, _)| lambda < l) {

@@ -13,6 +13,17 @@
 //! so the cut is a slit of one bond's width whatever the mesh. `data/configs/notched.toml`
 //! (2D) and `data/configs/notched-3d.toml` (3D) are examples.
 //!
+//! The material may scatter in strength: `strength_disorder` in `[material]`
+//! ([`StrengthDisorder`], off by default) multiplies both breaking thresholds of each bond
+//! by a random factor of mean 1, uniform or Weibull:
+//!
+//! ```toml
+//! [material]
+//! # ...
+//! strength_disorder = { law = "uniform", amplitude = 0.2, seed = 7 }
+//! # or: strength_disorder = { law = "weibull", modulus = 6.0 }  (seed: problem.seed)
+//! ```
+//!
 //! # Commentary
 //! The paper gives neither the beam material nor the breaking thresholds. Our defaults
 //! use a normalised beam modulus (E_b = 1) and thresholds for which strain dominates the
@@ -74,6 +85,113 @@ pub struct MaterialConfig {
     /// Use the paper's α = 1/P instead of the exact critical factor of eq. \[1\].
     #[serde(default)]
     pub linear_criterion: bool,
+    /// A random factor per bond on `eps_cr` and `theta_cr` (none by default: every bond has
+    /// the thresholds above).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strength_disorder: Option<StrengthDisorder>,
+}
+
+/// Strength disorder: bond `b`'s thresholds are `x_b·eps_cr` and `x_b·theta_cr`, with `x_b`
+/// drawn from `law` (mean 1) by [`beam_fem::strength_factors`] in the order of the
+/// generated lattice's bonds, before the notches are cut (so a notch changes no other
+/// bond's factor).
+///
+/// In TOML a table with the key `law` and the law's parameter, and an optional `seed`:
+/// `{ law = "uniform", amplitude = a }` (`0 ≤ a < 1`, factors in `[1 − a, 1 + a]`) or
+/// `{ law = "weibull", modulus = m }` (`m ≥ 0.1`, scaled to mean 1).
+///
+/// # Example
+///
+/// ```
+/// use beam_fem::StrengthLaw;
+/// use crack_driver::config::{RunConfig, StrengthDisorder};
+///
+/// let mut text = RunConfig::builtin("p0").unwrap().to_toml();
+/// text = text.replace(
+///     "linear_criterion = false",
+///     "linear_criterion = false\nstrength_disorder = { law = \"weibull\", modulus = 6 }",
+/// );
+/// let c: RunConfig = toml::from_str(&text).unwrap();
+/// let d = c.material.strength_disorder.unwrap();
+/// assert_eq!(d, StrengthDisorder { law: StrengthLaw::Weibull { modulus: 6.0 }, seed: None });
+/// assert_eq!(d.seed_or(c.problem.seed), 1);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "DisorderTable", into = "DisorderTable")]
+pub struct StrengthDisorder {
+    /// The distribution of the factors.
+    pub law: beam_fem::StrengthLaw,
+    /// Seed of the factors' stream; `None`: `problem.seed` (after any `--seed`).
+    pub seed: Option<u64>,
+}
+
+impl StrengthDisorder {
+    /// The seed of the factors when the problem's seed is `problem_seed`.
+    pub fn seed_or(&self, problem_seed: u64) -> u64 {
+        self.seed.unwrap_or(problem_seed)
+    }
+}
+
+/// The TOML form of a [`StrengthDisorder`], read as a struct so that an unknown key, a
+/// missing parameter or one of the other law is an error that names it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DisorderTable {
+    law: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    amplitude: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    modulus: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    seed: Option<u64>,
+}
+
+impl TryFrom<DisorderTable> for StrengthDisorder {
+    type Error = String;
+
+    fn try_from(t: DisorderTable) -> Result<Self, String> {
+        use beam_fem::StrengthLaw::{Uniform, Weibull};
+        let field = "material.strength_disorder";
+        let law = match (t.law.as_str(), t.amplitude, t.modulus) {
+            ("uniform", Some(amplitude), None) => Uniform { amplitude },
+            ("weibull", None, Some(modulus)) => Weibull { modulus },
+            ("uniform", None, _) => {
+                return Err(format!("{field}: law `uniform` needs `amplitude`"));
+            }
+            ("weibull", _, None) => return Err(format!("{field}: law `weibull` needs `modulus`")),
+            ("uniform", _, Some(_)) => {
+                return Err(format!(
+                    "{field}: `modulus` is a parameter of `weibull`, not `uniform`"
+                ));
+            }
+            ("weibull", Some(_), _) => {
+                return Err(format!(
+                    "{field}: `amplitude` is a parameter of `uniform`, not `weibull`"
+                ));
+            }
+            (other, _, _) => {
+                return Err(format!(
+                    "{field}.law = `{other}`: unknown law (expected `uniform` or `weibull`)"
+                ));
+            }
+        };
+        Ok(Self { law, seed: t.seed })
+    }
+}
+
+impl From<StrengthDisorder> for DisorderTable {
+    fn from(d: StrengthDisorder) -> Self {
+        let (law, amplitude, modulus) = match d.law {
+            beam_fem::StrengthLaw::Uniform { amplitude } => ("uniform", Some(amplitude), None),
+            beam_fem::StrengthLaw::Weibull { modulus } => ("weibull", None, Some(modulus)),
+        };
+        Self {
+            law: law.into(),
+            amplitude,
+            modulus,
+            seed: d.seed,
+        }
+    }
 }
 
 /// Which particles a condition applies to: a table with exactly one of the keys `face`
@@ -498,6 +616,7 @@ impl RunConfig {
             theta_cr: 1e-2,
             thickness: 1.0,
             linear_criterion: false,
+            strength_disorder: None,
         };
         let bc = |select: Selection, dofs: &[&str], value: f64| BoundaryCondition {
             select,
@@ -693,6 +812,21 @@ impl RunConfig {
                     "material: give either inertia_factor, or target_young and target_poisson"
                         .into(),
                 );
+            }
+        }
+        if let Some(d) = &m.strength_disorder {
+            // The law's own check names `amplitude` or `modulus`.
+            d.law.validate().map_err(|e| match e {
+                beam_fem::FemError::InvalidMaterial(detail) => {
+                    ConfigError::Invalid(format!("material.strength_disorder.{detail}"))
+                }
+                other => ConfigError::Invalid(format!("material.strength_disorder: {other}")),
+            })?;
+            if let Some(seed) = d.seed.filter(|&s| i64::try_from(s).is_err()) {
+                return bad(format!(
+                    "material.strength_disorder.seed = {seed} must be at most {} (a TOML integer)",
+                    i64::MAX
+                ));
             }
         }
         Ok(())

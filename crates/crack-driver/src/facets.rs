@@ -318,6 +318,7 @@ mod tests {
             facet_measure: vec![measure],
             facet_centroid: vec![c],
             facet_normal: vec![n],
+            strength_factor: Vec::new(),
         }
     }
 
@@ -349,6 +350,7 @@ mod tests {
             facet_measure: l.bonds.iter().map(|b| b.facet_measure).collect(),
             facet_centroid: l.bonds.iter().map(|b| b.facet_centroid).collect(),
             facet_normal: l.bonds.iter().map(|b| b.normal).collect(),
+            strength_factor: Vec::new(),
         };
         (meta, mesh, l)
     }

@@ -37,7 +37,8 @@ struct ProblemArgs {
     /// TOML problem definition (overrides --problem; see `crack config`).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Random seed of the nuclei.
+    /// Random seed of the nuclei (and of the strength factors of a `strength_disorder`
+    /// without its own seed).
     #[arg(long)]
     seed: Option<u64>,
     /// Cells per axis, e.g. `32,32` (overrides the problem's size).
@@ -65,7 +66,9 @@ enum Command {
     /// Print the configuration of a problem as TOML (a starting point for --config).
     ///
     /// Optional keys are printed only when set: `[[notch]]` pre-cuts (`from`, `to` in 2D;
-    /// `corner`, `edges` in 3D); see docs/model.md.
+    /// `corner`, `edges` in 3D) and `strength_disorder` in `[material]`
+    /// (`{ law = "uniform", amplitude = 0.2 }` or `{ law = "weibull", modulus = 6 }`, with
+    /// an optional `seed`); see docs/model.md.
     Config {
         #[command(flatten)]
         problem: ProblemArgs,

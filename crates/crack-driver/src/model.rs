@@ -5,7 +5,11 @@
 //! run rebuilds exactly the same state. That includes the notches: their bonds are taken
 //! out of the lattice before the beam model is built, so they are in no stiffness, never
 //! break and are absent from the result file's `/mesh/bonds` (the notches stay in its
-//! `config` attribute).
+//! `config` attribute). And it includes the strength factors of `material.strength_disorder`
+//! ([`Problem::strength`]): drawn per bond of the generated lattice from their seed, then
+//! thinned with the notched bonds, so a resumed run gets the same bits and a notch changes
+//! no other bond's strength. Every evaluation of the criterion goes through
+//! [`Problem::bond_criterion`], which applies them.
 
 use std::ops::Range;
 use std::time::Instant;
@@ -47,7 +51,11 @@ pub struct Problem {
     pub model: BeamModel,
     pub material: Material,
     pub dofmap: DofMap,
+    /// The criterion of a bond of factor 1 (see [`Problem::bond_criterion`]).
     pub criterion: PaperCriterion,
+    /// Per bond of `lattice`: the factor on both thresholds of the criterion, or `None`
+    /// without strength disorder (every factor 1).
+    pub strength: Option<Vec<f64>>,
     /// Prescribed dofs with a non-zero unit-load value: (global dof, value).
     pub loaded: Vec<(usize, f64)>,
     /// Per particle: has at least one prescribed dof.
@@ -96,7 +104,11 @@ impl Problem {
         };
         let t = Instant::now();
         let mut lattice = lattice_mesh::generate(&spec)?;
-        let notch_bonds = cut_notches(&mut lattice, config)?;
+        let mut strength = config
+            .material
+            .strength_disorder
+            .map(|d| beam_fem::strength_factors(&d.law, d.seed_or(p.seed), lattice.bonds.len()));
+        let notch_bonds = cut_notches(&mut lattice, strength.as_mut(), config)?;
         let mesh_s = t.elapsed().as_secs_f64();
 
         let material = material_of(config)?;
@@ -144,6 +156,7 @@ impl Problem {
             material,
             dofmap,
             criterion,
+            strength,
             loaded,
             constrained,
             loaded_particle,
@@ -330,9 +343,20 @@ impl Problem {
     fn bond_factor(&self, u_full: &[f64], intact: &[bool], b: usize) -> f64 {
         if intact[b] && self.breakable[b] {
             let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
-            self.criterion.critical_factor(kin.strain, kin.rotation)
+            self.bond_criterion(b)
+                .critical_factor(kin.strain, kin.rotation)
         } else {
             f64::INFINITY
+        }
+    }
+
+    /// The breaking criterion of bond `b`: [`Problem::criterion`] with its thresholds
+    /// times the bond's strength factor, or the criterion itself without disorder.
+    #[inline]
+    pub fn bond_criterion(&self, b: usize) -> PaperCriterion {
+        match &self.strength {
+            Some(x) => self.criterion.scaled(x[b]),
+            None => self.criterion,
         }
     }
 
@@ -453,14 +477,19 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> Result<Vec<Prescribed
     Ok(out)
 }
 
-/// Removes the bonds the notches of `config` cut from `lattice` and returns them.
+/// Removes the bonds the notches of `config` cut from `lattice` (and their entries from
+/// the per-bond `strength`) and returns them.
 ///
 /// A notch that cuts no bond is allowed, as a segment along a row of nuclei of a regular
 /// grid does (see [`crate::config::SegmentNotch`]), and logged as a warning. A notch that
 /// cuts a part of the specimen off is an error rather than a fragment: the part would make
 /// `K^0` singular before the first solve, where the run's fragment handling (which acts on
 /// broken bonds) does not reach.
-fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> Result<Vec<Bond>, DriverError> {
+fn cut_notches(
+    lattice: &mut Lattice,
+    strength: Option<&mut Vec<f64>>,
+    config: &RunConfig,
+) -> Result<Vec<Bond>, DriverError> {
     if config.notch.is_empty() {
         return Ok(Vec::new());
     }
@@ -485,6 +514,10 @@ fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> Result<Vec<Bond>, D
         if count == 0 {
             tracing::warn!("notch[{k}] separates no bond's nuclei: it cuts nothing");
         }
+    }
+    if let Some(x) = strength {
+        let mut flags = cut.iter();
+        x.retain(|_| !flags.next().expect("one flag per bond"));
     }
     let mut flags = cut.iter();
     let (cut, kept): (Vec<Bond>, Vec<Bond>) = std::mem::take(&mut lattice.bonds)

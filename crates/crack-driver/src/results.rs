@@ -26,6 +26,7 @@
 //! | `/mesh/facet_measure`   | f64   | `[B]`    |
 //! | `/mesh/facet_centroid`  | f64   | `[B, d]` |
 //! | `/mesh/facet_normal`    | f64   | `[B, d]` |
+//! | `/mesh/strength_factor` | f64   | `[B]`    |
 //! | `/steps/broken_bond`    | u32   | `[S]`    |
 //! | `/steps/load_factor`    | f64   | `[S]`    |
 //! | `/steps/force`          | f64   | `[S]`    |
@@ -46,6 +47,10 @@
 //! strings (h5py returns `str`); `seed` and `checkpoint_every` are u64, `xi` and `delta` f64,
 //! `dim` and `format_version` u32. Attribute creation order is tracked, so h5py lists the
 //! attributes in the order written.
+//!
+//! `/mesh/strength_factor` (the factor of each bond on both breaking thresholds, see
+//! `beam_fem::strength`) is written only for a run with strength disorder; without it every
+//! factor is 1, and [`MeshData::strength_factor`] reads back empty.
 //!
 //! ```python
 //! import h5py
@@ -72,8 +77,8 @@
 //! [`ResultWriter::resume`].
 //!
 //! Steps are accumulated in memory between checkpoints. Each checkpoint rewrites the mesh as
-//! well: about `64·B + 32·P` bytes plus `8·q·P` for the displacement, i.e. some 100 MB for a
-//! million bonds. Choose `checkpoint_every` so that this cost is small next to the solves
+//! well: about `64·B + 32·P` bytes (`72·B` with strength factors) plus `8·q·P` for the
+//! displacement, i.e. some 100 MB for a million bonds. Choose `checkpoint_every` so that this cost is small next to the solves
 //! between two checkpoints.
 //!
 //! # Example
@@ -94,6 +99,7 @@
 //!     facet_measure: vec![1.0],
 //!     facet_centroid: vec![[0.5, 0.0, 0.0]],
 //!     facet_normal: vec![[1.0, 0.0, 0.0]],
+//!     strength_factor: vec![],
 //! };
 //! let state = |broken: u8| FinalState {
 //!     displacement: vec![0.0; 2 * 3],
@@ -209,6 +215,9 @@ pub struct MeshData {
     pub facet_centroid: Vec<[f64; 3]>,
     /// Unit normal of each facet, `/mesh/facet_normal` `[bonds, dim]`.
     pub facet_normal: Vec<[f64; 3]>,
+    /// Factor of each bond on its breaking thresholds, `/mesh/strength_factor` `[bonds]`;
+    /// empty (and no dataset) without strength disorder, where every factor is 1.
+    pub strength_factor: Vec<f64>,
 }
 
 /// One breaking step, a row of the `/steps` datasets.
@@ -538,6 +547,11 @@ impl ResultWriter {
         self.checkpoint(state)
     }
 
+    /// The lattice written to the file (read back from it on resume).
+    pub fn mesh(&self) -> &MeshData {
+        &self.mesh
+    }
+
     /// The result file path.
     pub fn path(&self) -> &Path {
         &self.path
@@ -752,6 +766,10 @@ fn check_mesh(meta: &RunMeta, mesh: &MeshData) {
         "results: facet_normal.len() != bonds.len()"
     );
     assert!(
+        mesh.strength_factor.is_empty() || mesh.strength_factor.len() == b,
+        "results: strength_factor.len() is neither 0 nor bonds.len()"
+    );
+    assert!(
         u32::try_from(p).is_ok(),
         "results: more than u32::MAX particles"
     );
@@ -918,6 +936,9 @@ fn write_contents(
         &vectors(&mesh.facet_centroid, d),
     )?;
     dataset(&g, "facet_normal", &[b, d], &vectors(&mesh.facet_normal, d))?;
+    if !mesh.strength_factor.is_empty() {
+        dataset(&g, "strength_factor", &[b], &mesh.strength_factor)?;
+    }
 
     let g = group(file, "steps")?;
     dataset(&g, "broken_bond", &[s], &column(steps, |r| r.broken_bond))?;
@@ -1076,6 +1097,10 @@ fn read_layout(file: &File) -> Result<Contents, String> {
     let (facet_measure, _) = get_data::<f64>(&g, "facet_measure", &[Some(b)])?;
     let (facet_centroid, _) = get_vectors(&g, "facet_centroid", Some(b), d)?;
     let (facet_normal, _) = get_vectors(&g, "facet_normal", Some(b), d)?;
+    let strength_factor = match g.link_exists("strength_factor") {
+        true => get_data::<f64>(&g, "strength_factor", &[Some(b)])?.0,
+        false => Vec::new(),
+    };
     let mesh = MeshData {
         nuclei,
         cell_measure,
@@ -1083,6 +1108,7 @@ fn read_layout(file: &File) -> Result<Contents, String> {
         facet_measure,
         facet_centroid,
         facet_normal,
+        strength_factor,
     };
 
     let steps = read_steps(&get_group(file, "steps")?)?;

@@ -7,7 +7,7 @@
 //! | file               | points                   | cells                    | data |
 //! |--------------------|--------------------------|--------------------------|------|
 //! | `particles.vtu`    | nuclei                   | one vertex per particle  | point: `displacement` (3), `rotation` (3), `cell_measure`, `fragment` |
-//! | `bonds.vtu`        | nuclei                   | a line per intact bond   | cell: `bond`, `facet_measure` |
+//! | `bonds.vtu`        | nuclei                   | a line per intact bond   | cell: `bond`, `facet_measure`, `strength_factor` (with strength disorder) |
 //! | `cracks.vtu`       | facet vertices           | a facet per broken bond  | cell: `bond`, `break_step`, `facet_measure` |
 //! | `crack.pvd`        | —                        | —                        | time series of `cracks_KKKK.vtu` |
 //! | `cracks_KKKK.vtu`  | as `cracks.vtu`          | bonds broken after `K` steps | as `cracks.vtu` |
@@ -599,17 +599,26 @@ fn bonds_vtu(mesh: &MeshData, broken: &[bool]) -> String {
     };
     let mut id = Vec::new();
     let mut measure = Vec::new();
+    let mut strength = Vec::new();
     for (b, bond) in mesh.bonds.iter().enumerate() {
         if !broken[b] {
             piece.add_cell(VTK_LINE, bond.map(|i| i as usize));
             id.push(b as i64);
             measure.push(mesh.facet_measure[b]);
+            if let Some(&x) = mesh.strength_factor.get(b) {
+                strength.push(x);
+            }
         }
     }
     piece.cell_data = vec![
         Array::i64("bond", id),
         Array::f64("facet_measure", 1, measure),
     ];
+    if !mesh.strength_factor.is_empty() {
+        piece
+            .cell_data
+            .push(Array::f64("strength_factor", 1, strength));
+    }
     piece.to_xml()
 }
 

@@ -5,9 +5,10 @@
 
 use std::path::PathBuf;
 
+use beam_fem::StrengthLaw;
 use crack_driver::config::{
     Algorithm, BoundaryCondition, ConfigError, LoadingConfig, MaterialConfig, NotchConfig,
-    ProblemConfig, RectangleNotch, RunConfig, SegmentNotch, Selection,
+    ProblemConfig, RectangleNotch, RunConfig, SegmentNotch, Selection, StrengthDisorder,
 };
 use crack_driver::model::Problem;
 use proptest::prelude::*;
@@ -69,6 +70,18 @@ fn condition(dim: usize) -> impl Strategy<Value = BoundaryCondition> {
         })
 }
 
+/// No strength disorder, or either law with or without its own seed.
+fn strength_disorder() -> impl Strategy<Value = Option<StrengthDisorder>> {
+    let law = prop_oneof![
+        (0.0f64..0.999).prop_map(|amplitude| StrengthLaw::Uniform { amplitude }),
+        (0.1f64..100.0).prop_map(|modulus| StrengthLaw::Weibull { modulus }),
+    ];
+    proptest::option::of(
+        (law, proptest::option::of(0..=i64::MAX as u64))
+            .prop_map(|(law, seed)| StrengthDisorder { law, seed }),
+    )
+}
+
 fn material() -> impl Strategy<Value = MaterialConfig> {
     (
         positive(),
@@ -78,9 +91,10 @@ fn material() -> impl Strategy<Value = MaterialConfig> {
         ],
         (positive(), positive(), positive()),
         any::<bool>(),
+        strength_disorder(),
     )
         .prop_map(
-            |(young, (inertia_factor, target_young, target_poisson), (eps, theta, t), lin)| {
+            |(young, (inertia_factor, target_young, target_poisson), (eps, theta, t), lin, sd)| {
                 MaterialConfig {
                     young,
                     inertia_factor,
@@ -90,6 +104,7 @@ fn material() -> impl Strategy<Value = MaterialConfig> {
                     theta_cr: theta,
                     thickness: t,
                     linear_criterion: lin,
+                    strength_disorder: sd,
                 }
             },
         )
@@ -327,7 +342,7 @@ proptest! {
             .into_iter()
             .filter(|(_, k)| {
                 ["h", "young", "eps_cr", "theta_cr", "thickness", "inertia_factor",
-                 "target_young", "increment"].contains(&k.as_str())
+                 "target_young", "increment", "modulus"].contains(&k.as_str())
             })
             .collect();
         let (line, key) = &floats[pick.index(floats.len())];

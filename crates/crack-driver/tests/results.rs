@@ -88,6 +88,7 @@ fn mesh(dim: u32, particles: usize, bonds: usize) -> MeshData {
         facet_normal: (0..bonds as u64)
             .map(|k| vec3(2_000_000 + 10 * k, dim))
             .collect(),
+        strength_factor: Vec::new(),
     }
 }
 
@@ -155,6 +156,8 @@ fn fingerprint(
     b.extend(f(&mesh.facet_measure));
     b.extend(v3(&mesh.facet_centroid));
     b.extend(v3(&mesh.facet_normal));
+    b.push(mesh.strength_factor.len() as u64);
+    b.extend(f(&mesh.strength_factor));
     for s in steps {
         b.extend([
             s.broken_bond.into(),
@@ -233,6 +236,11 @@ fn round_trip_is_bit_for_bit() {
         g.cell_measure[2] = f64::MIN_POSITIVE / 3.0; // subnormal
         g.facet_measure[0] = f64::INFINITY;
         g.facet_measure[1] = f64::MAX;
+        // Strength factors in 3D only: the dataset is optional.
+        if dim == 3 {
+            g.strength_factor = (0..90).map(|k| 0.5 + unit(3 * k + 11)).collect();
+            g.strength_factor[7] = f64::MIN_POSITIVE / 5.0;
+        }
         let m = meta(dim);
         let dofs = if dim == 2 { 3 } else { 6 };
         let mut st = steps(23, 90);
@@ -322,6 +330,8 @@ fn layout_and_attributes_are_as_documented() {
         ("final/broken", T::Unsigned(IntSize::U1), vec![b]),
         ("final/fragments", u32_.clone(), vec![k, 2]),
     ];
+    // Written for a run with strength disorder only.
+    assert!(!file.link_exists("mesh/strength_factor"));
     for (name, dtype, shape) in expected {
         let ds = file.dataset(name).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(

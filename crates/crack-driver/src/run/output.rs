@@ -109,7 +109,36 @@ pub(super) fn mesh_data(problem: &Problem) -> MeshData {
         facet_measure: l.bonds.iter().map(|b| b.facet_measure).collect(),
         facet_centroid: l.bonds.iter().map(|b| b.facet_centroid).collect(),
         facet_normal: l.bonds.iter().map(|b| b.normal).collect(),
+        strength_factor: problem.strength.clone().unwrap_or_default(),
     }
+}
+
+/// Checks that the strength factors rebuilt from the stored configuration are those of the
+/// result file being resumed, bit for bit (an error otherwise: the crack path would change).
+pub(super) fn check_stored_strength(
+    stored: &MeshData,
+    problem: &Problem,
+    path: &Path,
+) -> Result<(), DriverError> {
+    let rebuilt = problem.strength.as_deref().unwrap_or(&[]);
+    let same = stored.strength_factor.len() == rebuilt.len()
+        && stored
+            .strength_factor
+            .iter()
+            .zip(rebuilt)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+    if same {
+        return Ok(());
+    }
+    Err(DriverError::StoredRun {
+        path: path.to_path_buf(),
+        reason: format!(
+            "its /mesh/strength_factor ({} values) differs from the {} factors rebuilt from \
+             its configuration",
+            stored.strength_factor.len(),
+            rebuilt.len()
+        ),
+    })
 }
 
 /// Creates the `--dump-systems` directory `dir` with its `dofs.csv`.

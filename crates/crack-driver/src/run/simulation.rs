@@ -25,8 +25,8 @@ use krylov_recycle::{Certificate, FillOrdering, Params, SolveInfo, Strategy, aut
 
 use super::engine::{DecomposedSetup, Engine};
 use super::output::{
-    check_writable, dump_system, final_state, mesh_data, peak_rss_mib, peak_vm_mib, run_meta,
-    start_dump,
+    check_stored_strength, check_writable, dump_system, final_state, mesh_data, peak_rss_mib,
+    peak_vm_mib, run_meta, start_dump,
 };
 use super::state::State;
 use super::{DecompositionSummary, RunOptions, RunStatus, RunSummary, algorithm_name};
@@ -303,6 +303,9 @@ impl<'a> Simulation<'a> {
             done_steps,
         } = setup;
         let problem = Problem::build(&config)?;
+        if let Some(w) = writer.as_ref().filter(|_| options.resume) {
+            check_stored_strength(w.mesh(), &problem, &options.out)?;
+        }
         let state = State::new(&problem, parts.is_none());
         let mut meta = run_meta(&problem, options);
         if parts.is_some() {
