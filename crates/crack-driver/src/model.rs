@@ -4,8 +4,12 @@
 //! Everything a run derives from the configuration alone lives here, so that a resumed
 //! run rebuilds exactly the same state. That includes the notches: their bonds are taken
 //! out of the lattice before the beam model is built, so they are in no stiffness, never
-//! break and are absent from the result file's `/mesh/bonds` (the notch ends stay in its
-//! `config` attribute).
+//! break and are absent from the result file's `/mesh/bonds` (the notches stay in its
+//! `config` attribute). And it includes the strength factors of `material.strength_disorder`
+//! ([`Problem::strength`]): drawn per bond of the generated lattice from their seed, then
+//! thinned with the notched bonds, so a resumed run gets the same bits and a notch changes
+//! no other bond's strength. Every evaluation of the criterion goes through
+//! [`Problem::bond_criterion`], which applies them.
 
 use std::ops::Range;
 use std::time::Instant;
@@ -47,7 +51,11 @@ pub struct Problem {
     pub model: BeamModel,
     pub material: Material,
     pub dofmap: DofMap,
+    /// The criterion of a bond of factor 1 (see [`Problem::bond_criterion`]).
     pub criterion: PaperCriterion,
+    /// Per bond of `lattice`: the factor on both thresholds of the criterion, or `None`
+    /// without strength disorder (every factor 1).
+    pub strength: Option<Vec<f64>>,
     /// Prescribed dofs with a non-zero unit-load value: (global dof, value).
     pub loaded: Vec<(usize, f64)>,
     /// Per particle: has at least one prescribed dof.
@@ -95,8 +103,13 @@ impl Problem {
             seed: p.seed,
         };
         let t = Instant::now();
-        let mut lattice = shaped(lattice_mesh::generate(&spec)?, config)?;
-        let notch_bonds = cut_notches(&mut lattice, config)?;
+        let lattice = lattice_mesh::generate(&spec)?;
+        let mut strength = config
+            .material
+            .strength_disorder
+            .map(|d| beam_fem::strength_factors(&d.law, d.seed_or(p.seed), lattice.bonds.len()));
+        let mut lattice = shaped(lattice, strength.as_mut(), config)?;
+        let notch_bonds = cut_notches(&mut lattice, strength.as_mut(), config)?;
         let mesh_s = t.elapsed().as_secs_f64();
 
         let material = material_of(config)?;
@@ -145,6 +158,7 @@ impl Problem {
             material,
             dofmap,
             criterion,
+            strength,
             loaded,
             constrained,
             loaded_particle,
@@ -331,9 +345,20 @@ impl Problem {
     fn bond_factor(&self, u_full: &[f64], intact: &[bool], b: usize) -> f64 {
         if intact[b] && self.breakable[b] {
             let kin = beam_fem::bond_kinematics(&self.model, u_full, b);
-            self.criterion.critical_factor(kin.strain, kin.rotation)
+            self.bond_criterion(b)
+                .critical_factor(kin.strain, kin.rotation)
         } else {
             f64::INFINITY
+        }
+    }
+
+    /// The breaking criterion of bond `b`: [`Problem::criterion`] with its thresholds
+    /// times the bond's strength factor, or the criterion itself without disorder.
+    #[inline]
+    pub fn bond_criterion(&self, b: usize) -> PaperCriterion {
+        match &self.strength {
+            Some(x) => self.criterion.scaled(x[b]),
+            None => self.criterion,
         }
     }
 
@@ -464,20 +489,52 @@ fn prescriptions(config: &RunConfig, lattice: &Lattice) -> Result<Vec<Prescribed
     Ok(out)
 }
 
-/// Removes the bonds the notches of `config` cut from `lattice` and returns them.
+/// Removes the bonds the notches of `config` cut from `lattice` (and their entries from
+/// the per-bond `strength`) and returns them.
 ///
-/// A notch that cuts a part of the specimen off is an error rather than a fragment: the
-/// part would make `K^0` singular before the first solve, where the run's fragment
-/// handling (which acts on broken bonds) does not reach.
-fn cut_notches(lattice: &mut Lattice, config: &RunConfig) -> Result<Vec<Bond>, DriverError> {
+/// A notch that cuts no bond is allowed, as a segment along a row of nuclei of a regular
+/// grid does (see [`crate::config::SegmentNotch`]), and logged as a warning. A notch that
+/// cuts a part of the specimen off is an error rather than a fragment: the part would make
+/// `K^0` singular before the first solve, where the run's fragment handling (which acts on
+/// broken bonds) does not reach.
+fn cut_notches(
+    lattice: &mut Lattice,
+    strength: Option<&mut Vec<f64>>,
+    config: &RunConfig,
+) -> Result<Vec<Bond>, DriverError> {
     if config.notch.is_empty() {
         return Ok(Vec::new());
     }
     let nuclei = &lattice.nuclei;
-    let (cut, kept): (Vec<Bond>, Vec<Bond>) = lattice.bonds.iter().partition(|b| {
-        let (a, c) = (nuclei[b.i as usize], nuclei[b.j as usize]);
-        config.notch.iter().any(|n| n.cuts(a, c))
-    });
+    let mut per_notch = vec![0usize; config.notch.len()];
+    let cut: Vec<bool> = lattice
+        .bonds
+        .iter()
+        .map(|b| {
+            let (a, c) = (nuclei[b.i as usize], nuclei[b.j as usize]);
+            let mut any = false;
+            for (count, n) in per_notch.iter_mut().zip(&config.notch) {
+                if n.cuts(a, c) {
+                    *count += 1;
+                    any = true;
+                }
+            }
+            any
+        })
+        .collect();
+    for (k, &count) in per_notch.iter().enumerate() {
+        if count == 0 {
+            tracing::warn!("notch[{k}] separates no bond's nuclei: it cuts nothing");
+        }
+    }
+    if let Some(x) = strength {
+        let mut flags = cut.iter();
+        x.retain(|_| !flags.next().expect("one flag per bond"));
+    }
+    let mut flags = cut.iter();
+    let (cut, kept): (Vec<Bond>, Vec<Bond>) = std::mem::take(&mut lattice.bonds)
+        .into_iter()
+        .partition(|_| *flags.next().expect("one flag per bond"));
     lattice.bonds = kept;
     if let Some(sizes) = pieces(lattice) {
         return Err(DriverError::NotchSplitsLattice { sizes });
@@ -504,7 +561,14 @@ fn pieces(lattice: &Lattice) -> Option<Vec<usize>> {
 
 /// The box lattice restricted to the `[geometry]` shape of `config`
 /// ([`lattice_mesh::Shape`]; unchanged without one).
-fn shaped(lattice: Lattice, config: &RunConfig) -> Result<Lattice, DriverError> {
+///
+/// The strength factors of the box's bonds (drawn before the shape, so that the shape
+/// changes no kept bond's factor) follow their bonds.
+fn shaped(
+    lattice: Lattice,
+    strength: Option<&mut Vec<f64>>,
+    config: &RunConfig,
+) -> Result<Lattice, DriverError> {
     let shape = &config.geometry;
     if shape.is_box() {
         return Ok(lattice);
@@ -516,6 +580,13 @@ fn shaped(lattice: Lattice, config: &RunConfig) -> Result<Lattice, DriverError> 
         });
     }
     let kept = lattice.retain(&keep);
+    if let Some(factors) = strength {
+        let mut bonds = lattice.bonds.iter();
+        factors.retain(|_| {
+            let b = bonds.next().expect("one factor per bond");
+            keep[b.i as usize] && keep[b.j as usize]
+        });
+    }
     if let Some(sizes) = pieces(&kept) {
         return Err(DriverError::ShapeSplitsLattice { sizes });
     }

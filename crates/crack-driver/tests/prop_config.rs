@@ -5,9 +5,10 @@
 
 use std::path::PathBuf;
 
+use beam_fem::StrengthLaw;
 use crack_driver::config::{
     Algorithm, BoundaryCondition, ConfigError, LoadingConfig, MaterialConfig, NotchConfig,
-    ProblemConfig, RunConfig, Selection,
+    ProblemConfig, RectangleNotch, RunConfig, SegmentNotch, Selection, StrengthDisorder,
 };
 use crack_driver::model::Problem;
 use lattice_mesh::{Primitive, Shape};
@@ -125,6 +126,18 @@ fn condition(dim: usize) -> impl Strategy<Value = BoundaryCondition> {
         })
 }
 
+/// No strength disorder, or either law with or without its own seed.
+fn strength_disorder() -> impl Strategy<Value = Option<StrengthDisorder>> {
+    let law = prop_oneof![
+        (0.0f64..0.999).prop_map(|amplitude| StrengthLaw::Uniform { amplitude }),
+        (0.1f64..100.0).prop_map(|modulus| StrengthLaw::Weibull { modulus }),
+    ];
+    proptest::option::of(
+        (law, proptest::option::of(0..=i64::MAX as u64))
+            .prop_map(|(law, seed)| StrengthDisorder { law, seed }),
+    )
+}
+
 fn material() -> impl Strategy<Value = MaterialConfig> {
     (
         positive(),
@@ -134,9 +147,10 @@ fn material() -> impl Strategy<Value = MaterialConfig> {
         ],
         (positive(), positive(), positive()),
         any::<bool>(),
+        strength_disorder(),
     )
         .prop_map(
-            |(young, (inertia_factor, target_young, target_poisson), (eps, theta, t), lin)| {
+            |(young, (inertia_factor, target_young, target_poisson), (eps, theta, t), lin, sd)| {
                 MaterialConfig {
                     young,
                     inertia_factor,
@@ -146,6 +160,7 @@ fn material() -> impl Strategy<Value = MaterialConfig> {
                     theta_cr: theta,
                     thickness: t,
                     linear_criterion: lin,
+                    strength_disorder: sd,
                 }
             },
         )
@@ -184,9 +199,48 @@ fn notch(nx: u32, ny: u32, h: f64) -> impl Strategy<Value = NotchConfig> {
         .prop_filter("a notch has a length", |(a, b)| {
             (a.0 - b.0).abs() + (a.1 - b.1).abs() > 1e-3
         })
-        .prop_map(move |(a, b)| NotchConfig {
-            from: vec![a.0 * lx, a.1 * ly],
-            to: vec![b.0 * lx, b.1 * ly],
+        .prop_map(move |(a, b)| {
+            NotchConfig::Segment(SegmentNotch {
+                from: vec![a.0 * lx, a.1 * ly],
+                to: vec![b.0 * lx, b.1 * ly],
+            })
+        })
+}
+
+/// A 3D notch inside the box `extent`: a parallelogram of random orientation about an
+/// interior centre, shrunk until its four corners are in the box, with edges neither short
+/// nor nearly parallel.
+fn rectangle(extent: [f64; 3]) -> impl Strategy<Value = NotchConfig> {
+    let unit3 = || [-1.0..=1.0f64, -1.0..=1.0f64, -1.0..=1.0f64];
+    (
+        [0.05..=0.95f64, 0.05..=0.95f64, 0.05..=0.95f64],
+        unit3(),
+        unit3(),
+    )
+        .prop_filter_map("edges of a parallelogram", move |(m, a, b)| {
+            let m: [f64; 3] = [0, 1, 2].map(|d| m[d] * extent[d]);
+            let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let cross = [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ];
+            if norm(cross) < 1e-2 * norm(a) * norm(b) {
+                return None;
+            }
+            // Largest k with |k(a_d ± b_d)/2| within the distance of m to the faces.
+            let k = (0..3)
+                .map(|d| m[d].min(extent[d] - m[d]) / (0.5 * (a[d].abs() + b[d].abs())))
+                .fold(f64::INFINITY, f64::min);
+            let (a, b) = (a.map(|x| k * x), b.map(|x| k * x));
+            let min_edge = 1e-6 * extent.iter().fold(f64::INFINITY, |m, &e| m.min(e));
+            if !(norm(a) > min_edge && norm(b) > min_edge) {
+                return None;
+            }
+            Some(NotchConfig::Rectangle(RectangleNotch {
+                corner: (0..3).map(|d| m[d] - 0.5 * (a[d] + b[d])).collect(),
+                edges: vec![a.to_vec(), b.to_vec()],
+            }))
         })
 }
 
@@ -208,7 +262,8 @@ fn valid_config(max_cells: u32) -> impl Strategy<Value = RunConfig> {
             let notches = if dim == 2 {
                 proptest::collection::vec(notch(cells[0], cells[1], h), 0..3).boxed()
             } else {
-                Just(Vec::new()).boxed()
+                let extent = [0, 1, 2].map(|d| f64::from(cells[d]) * h);
+                proptest::collection::vec(rectangle(extent), 0..3).boxed()
             };
             (
                 Just(ProblemConfig {
@@ -347,7 +402,7 @@ proptest! {
             .into_iter()
             .filter(|(_, k)| {
                 ["h", "young", "eps_cr", "theta_cr", "thickness", "inertia_factor",
-                 "target_young", "increment"].contains(&k.as_str())
+                 "target_young", "increment", "modulus"].contains(&k.as_str())
             })
             .collect();
         let (line, key) = &floats[pick.index(floats.len())];
