@@ -2,7 +2,7 @@
 //! paper Table 1, bottom face clamped; plus the critical-factor search on PA.
 
 use beam_fem::{
-    BeamModel, CriterionMode, DofMap, Material, PaperCriterion, Prescribed, assemble,
+    AxialRule, BeamModel, CriterionMode, DofMap, Material, PaperCriterion, Prescribed, assemble,
     critical_factors,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -56,6 +56,7 @@ fn bench(c: &mut Criterion) {
         eps_cr: 1e-3,
         theta_cr: 1e-2,
         mode: CriterionMode::Exact,
+        axial: AxialRule::Paper,
     };
     g.bench_function("PA critical_factors", |b| {
         b.iter(|| black_box(critical_factors(&pa, &pa_dofs, &u, &intact, &crit)))

@@ -148,12 +148,31 @@ pub enum CriterionMode {
     Linear,
 }
 
-/// Paper eq. \[1\]: `P = (ε/ε_cr)² + |Δθ|/θ_cr`.
+/// Which axial strains count in [`PaperCriterion`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AxialRule {
+    /// The paper's eq. \[1\]: `(ε/ε_cr)²`, compression like tension.
+    #[default]
+    Paper,
+    /// Only tension: `(max(ε, 0)/ε_cr)²`. A beam in compression breaks only by its
+    /// rotation term, as the tension-only lattice rules do (Schlangen & van Mier 1992,
+    /// Schlangen & Garboczi 1997, who let only tensile stress break a beam), for
+    /// specimens where compression dominates (a Brazilian disc under its strips).
+    Tension,
+}
+
+/// Paper eq. \[1\]: `P = (ε/ε_cr)² + |Δθ|/θ_cr` ([`AxialRule::Paper`]), or with only the
+/// tensile strain counted ([`AxialRule::Tension`]). Under a load `λ > 0` both terms scale
+/// with `λ` (the tensile part of `λε` is `λ max(ε, 0)`), so the critical factor is exact for
+/// either rule.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PaperCriterion {
     pub eps_cr: f64,
     pub theta_cr: f64,
     pub mode: CriterionMode,
+    #[serde(default)]
+    pub axial: AxialRule,
 }
 
 impl PaperCriterion {
@@ -163,6 +182,7 @@ impl PaperCriterion {
             eps_cr: material.eps_cr,
             theta_cr: material.theta_cr,
             mode,
+            axial: AxialRule::Paper,
         }
     }
 
@@ -173,8 +193,8 @@ impl PaperCriterion {
     /// # Example
     ///
     /// ```
-    /// use beam_fem::{BreakingCriterion, CriterionMode, PaperCriterion};
-    /// let c = PaperCriterion { eps_cr: 1e-3, theta_cr: 1e-2, mode: CriterionMode::Exact };
+    /// use beam_fem::{AxialRule, BreakingCriterion, CriterionMode, PaperCriterion};
+    /// let c = PaperCriterion { eps_cr: 1e-3, theta_cr: 1e-2, mode: CriterionMode::Exact, axial: AxialRule::Paper };
     /// // A bond 20 % stronger breaks in pure tension at a strain of 1.2e-3.
     /// let strong = c.scaled(1.2);
     /// assert_eq!(strong.value(1.2 * 1e-3, 0.0), 1.0);
@@ -186,12 +206,17 @@ impl PaperCriterion {
             eps_cr: self.eps_cr * factor,
             theta_cr: self.theta_cr * factor,
             mode: self.mode,
+            axial: self.axial,
         }
     }
 
     #[inline]
     fn terms(&self, strain: f64, rotation: f64) -> (f64, f64) {
-        let r = strain / self.eps_cr;
+        let counted = match self.axial {
+            AxialRule::Paper => strain,
+            AxialRule::Tension => strain.max(0.0),
+        };
+        let r = counted / self.eps_cr;
         (r * r, rotation.abs() / self.theta_cr)
     }
 }
@@ -227,8 +252,8 @@ impl BreakingCriterion for PaperCriterion {
 /// # Example
 ///
 /// ```
-/// use beam_fem::{critical_factors, BreakingCriterion, CriterionMode, PaperCriterion};
-/// let c = PaperCriterion { eps_cr: 1e-3, theta_cr: 1e-2, mode: CriterionMode::Exact };
+/// use beam_fem::{critical_factors, AxialRule, BreakingCriterion, CriterionMode, PaperCriterion};
+/// let c = PaperCriterion { eps_cr: 1e-3, theta_cr: 1e-2, mode: CriterionMode::Exact, axial: AxialRule::Paper };
 /// let lambda = c.critical_factor(1e-4, 1e-3);
 /// assert!((c.value(1e-4 * lambda, 1e-3 * lambda) - 1.0).abs() < 1e-12);
 /// ```
@@ -274,6 +299,7 @@ mod tests {
             eps_cr: 1e-3,
             theta_cr: 1e-2,
             mode,
+            axial: AxialRule::Paper,
         }
     }
 
@@ -310,6 +336,41 @@ mod tests {
         }
         // Factor 1 is the undisordered criterion, bit for bit.
         assert_eq!(base.scaled(1.0), base);
+    }
+
+    /// The tension rule drops the strain term of a shortened beam and keeps everything
+    /// else: a compressed beam breaks by its rotation alone, a stretched one as in eq. [1].
+    #[test]
+    fn the_tension_rule_counts_only_tensile_strain() {
+        for mode in [CriterionMode::Exact, CriterionMode::Linear] {
+            let paper = paper(mode);
+            let tension = PaperCriterion {
+                axial: AxialRule::Tension,
+                ..paper
+            };
+            // Pure compression: never breaks; the paper's rule breaks it as tension.
+            assert_eq!(tension.critical_factor(-2e-4, 0.0), f64::INFINITY);
+            assert_eq!(
+                paper.critical_factor(-2e-4, 0.0),
+                paper.critical_factor(2e-4, 0.0)
+            );
+            // Compression and rotation: the rotation term alone, θ_cr/|θ|.
+            let lambda = tension.critical_factor(-2e-4, 4e-3);
+            assert!((lambda - 1e-2 / 4e-3).abs() <= 4.0 * f64::EPSILON * lambda);
+            assert!(paper.critical_factor(-2e-4, 4e-3) < lambda);
+            // Tension: the same bits as eq. [1].
+            for (strain, rotation) in [(2e-4, 0.0), (1e-4, 3e-3), (0.0, 1e-3)] {
+                assert_eq!(
+                    tension.critical_factor(strain, rotation),
+                    paper.critical_factor(strain, rotation)
+                );
+                assert_eq!(
+                    tension.value(strain, rotation),
+                    paper.value(strain, rotation)
+                );
+            }
+            assert_eq!(tension.value(-5e-4, 1e-3), 0.1);
+        }
     }
 
     /// The exact critical factor is homogeneous: scaling both thresholds by x scales the

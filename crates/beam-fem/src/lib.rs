@@ -94,8 +94,8 @@ pub use assembly::{
 };
 pub use cholesky_updown::{CsrMatrix, SymBlock};
 pub use criterion::{
-    BondKinematics, CriterionMode, KinematicSensitivity, PaperCriterion, bond_kinematics,
-    bond_kinematics_free, critical_factors, kinematic_sensitivity,
+    AxialRule, BondKinematics, CriterionMode, KinematicSensitivity, PaperCriterion,
+    bond_kinematics, bond_kinematics_free, critical_factors, kinematic_sensitivity,
 };
 pub use dirichlet::full_displacement;
 pub use element::BeamElement;

@@ -353,6 +353,7 @@ fn criterion_edge_cases_and_ties() {
         eps_cr: 1e-3,
         theta_cr: 1e-2,
         mode: CriterionMode::Exact,
+        axial: AxialRule::Paper,
     };
     assert_eq!(c.critical_factor(0.0, 0.0), f64::INFINITY);
     let l = PaperCriterion {

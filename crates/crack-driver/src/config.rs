@@ -94,6 +94,14 @@ pub struct MaterialConfig {
     /// the thresholds above).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub strength_disorder: Option<StrengthDisorder>,
+    /// Which axial strains count in eq. \[1\]: `"paper"` (the default, compression like
+    /// tension) or `"tension"` (only tensile strain; see [`beam_fem::AxialRule`]).
+    #[serde(default, skip_serializing_if = "is_paper_rule")]
+    pub breaking: beam_fem::AxialRule,
+}
+
+fn is_paper_rule(rule: &beam_fem::AxialRule) -> bool {
+    *rule == beam_fem::AxialRule::Paper
 }
 
 /// Strength disorder: bond `b`'s thresholds are `x_b·eps_cr` and `x_b·theta_cr`, with `x_b`
@@ -757,6 +765,7 @@ impl RunConfig {
             thickness: 1.0,
             linear_criterion: false,
             strength_disorder: None,
+            breaking: beam_fem::AxialRule::Paper,
         };
         let bc = |select: Selection, dofs: &[&str], value: f64| BoundaryCondition {
             select,

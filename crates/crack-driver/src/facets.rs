@@ -14,8 +14,9 @@
 //!   the cells of the requested bonds are built; the tessellation
 //!   depends on nothing but the nuclei and the box, not on the random generator that drew
 //!   the nuclei. Every polygon is then checked against the file: its area must equal the
-//!   stored `facet_measure` within a relative 1e-9 and its area centroid the stored
-//!   `facet_centroid` within `1e-9·h`. The vertices run counterclockwise about the stored
+//!   stored `facet_measure` within 1e-9 of the larger of it and `h²`, and its area
+//!   centroid the stored `facet_centroid` within `1e-9·h` (times `h/√area` for a sliver
+//!   smaller than `h²`, whose vertices come from nearly parallel planes). The vertices run counterclockwise about the stored
 //!   normal (from i to j).
 //!
 //! A 3D file without a usable configuration (written by another program, or with a box its
@@ -265,8 +266,12 @@ fn voronoi_polygons(
             .map(|d| (centroid[d] - mesh.facet_centroid[b][d]).powi(2))
             .sum::<f64>()
             .sqrt();
-        if (area - measure).abs() > FACET_CHECK_TOLERANCE * measure
-            || off > FACET_CHECK_TOLERANCE * h
+        // A sliver of nearly cospherical nuclei has its vertices only to the rounding of
+        // nearly parallel planes: its area is checked against h², its centroid within
+        // 1e-9·h scaled by h / √area.
+        let sliver = (h * h / measure.max(f64::MIN_POSITIVE)).sqrt().max(1.0);
+        if (area - measure).abs() > FACET_CHECK_TOLERANCE * measure.max(h * h)
+            || off > FACET_CHECK_TOLERANCE * h * sliver
         {
             return Err(format!(
                 "the recomputed facet of bond {b} has area {area} and centroid {centroid:?}, \

@@ -149,7 +149,10 @@ impl Problem {
         } else {
             CriterionMode::Exact
         };
-        let criterion = PaperCriterion::from_material(&material, mode);
+        let criterion = PaperCriterion {
+            axial: config.material.breaking,
+            ..PaperCriterion::from_material(&material, mode)
+        };
         Ok(Self {
             config: config.clone(),
             lattice,

@@ -259,3 +259,50 @@ fn the_l_panel_cracks_from_its_re_entrant_corner() {
         Problem::build(&config).unwrap().lattice.len()
     );
 }
+
+#[test]
+fn the_brazilian_disc_splits_along_its_loaded_diameter() {
+    let mut config = shipped("brazilian-disc.toml");
+    assert_eq!(config.material.breaking, beam_fem::AxialRule::Tension);
+    config.scale_cells(&[24, 24]).unwrap();
+    config.loading.max_steps = 40;
+    let out = scratch("disc.h5");
+    let options = RunOptions::new("direct".parse::<SolverChoice>().unwrap(), out.clone());
+    run(&config, &options).unwrap();
+    let (_, mesh, steps, _) = read_results(&out).unwrap();
+    assert_eq!(steps.len(), 40);
+    // The disc's centre and radius after scaling: (12, 12), 11.7. The breaks lie in the
+    // band of the loaded (vertical) diameter, and they are tensile: their facets face x.
+    let mut off: Vec<f64> = steps
+        .iter()
+        .map(|s| (mesh.facet_centroid[s.broken_bond as usize][0] - 12.0).abs())
+        .collect();
+    off.sort_by(f64::total_cmp);
+    assert!(
+        off[off.len() / 2] < 0.2 * 11.7,
+        "median |x − 12| = {}",
+        off[off.len() / 2]
+    );
+    let facing_x = steps
+        .iter()
+        .filter(|s| mesh.facet_normal[s.broken_bond as usize][0].abs() > 0.5)
+        .count();
+    assert!(2 * facing_x > steps.len(), "{facing_x} of {}", steps.len());
+}
+
+#[test]
+fn the_notched_beam_in_3d_cracks_at_its_notch_front() {
+    let mut config = shipped("notched-beam-3d.toml");
+    config.loading.max_steps = 10;
+    let out = scratch("beam3d.h5");
+    let options = RunOptions::new("direct".parse::<SolverChoice>().unwrap(), out.clone());
+    run(&config, &options).unwrap();
+    let (_, mesh, steps, _) = read_results(&out).unwrap();
+    assert_eq!(steps.len(), 10);
+    // The notch front is the line x = 20, z = 3 across the thickness.
+    for s in &steps {
+        let c = mesh.facet_centroid[s.broken_bond as usize];
+        let d = ((c[0] - 20.0).powi(2) + (c[2] - 3.0).powi(2)).sqrt();
+        assert!(d <= 2.0, "bond {} broke at {c:?}", s.broken_bond);
+    }
+}

@@ -146,11 +146,17 @@ fn material() -> impl Strategy<Value = MaterialConfig> {
             (positive(), -0.99f64..0.49).prop_map(|(e, nu)| (None, Some(e), Some(nu))),
         ],
         (positive(), positive(), positive()),
-        any::<bool>(),
+        (any::<bool>(), any::<bool>()),
         strength_disorder(),
     )
         .prop_map(
-            |(young, (inertia_factor, target_young, target_poisson), (eps, theta, t), lin, sd)| {
+            |(
+                young,
+                (inertia_factor, target_young, target_poisson),
+                (eps, theta, t),
+                (lin, tension),
+                sd,
+            )| {
                 MaterialConfig {
                     young,
                     inertia_factor,
@@ -161,6 +167,10 @@ fn material() -> impl Strategy<Value = MaterialConfig> {
                     thickness: t,
                     linear_criterion: lin,
                     strength_disorder: sd,
+                    breaking: match tension {
+                        true => beam_fem::AxialRule::Tension,
+                        false => beam_fem::AxialRule::Paper,
+                    },
                 }
             },
         )
