@@ -6,6 +6,12 @@
 //! Any other box problem is a TOML file of the same shape (`crack run --config F.toml`);
 //! `crack config --problem p0` prints a complete example.
 //!
+//! A `[geometry]` section ([`lattice_mesh::Shape`]) cuts the specimen from the box: the
+//! union of its `union` primitives minus the union of its `difference` primitives; a
+//! condition may select particles geometrically ([`Selection`]: `near_point`,
+//! `near_plane`, `near_segment`, `inside`). `data/configs/l-panel.toml`,
+//! `brazilian-disc.toml` and `notched-beam-3d.toml` are examples.
+//!
 //! A configuration may add pre-cuts, `[[notch]]` tables ([`NotchConfig`]): in 2D a segment,
 //! `from = [x, y]` and `to = [x, y]` ([`SegmentNotch`]); in 3D a rectangle,
 //! `corner = [x, y, z]` and `edges = [[ax, ay, az], [bx, by, bz]]` ([`RectangleNotch`]).

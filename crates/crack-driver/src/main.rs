@@ -66,9 +66,13 @@ enum Command {
     /// Print the configuration of a problem as TOML (a starting point for --config).
     ///
     /// Optional keys are printed only when set: `[[notch]]` pre-cuts (`from`, `to` in 2D;
-    /// `corner`, `edges` in 3D) and `strength_disorder` in `[material]`
-    /// (`{ law = "uniform", amplitude = 0.2 }` or `{ law = "weibull", modulus = 6 }`, with
-    /// an optional `seed`); see docs/model.md.
+    /// `corner`, `edges` in 3D); a `[geometry]` shape (`union`, `difference`: lists of
+    /// primitives `{ type = "box" | "disc" | "cylinder" | "sphere" | "half-space" |
+    /// "polygon", ... }`); `strength_disorder` in `[material]` (`{ law = "uniform",
+    /// amplitude = 0.2 }` or `{ law = "weibull", modulus = 6 }`, with an optional `seed`)
+    /// and `breaking = "tension"` (only tensile strain counts). A `[[boundary]]` selects
+    /// with one of `face`, `nearest`, `near_point`, `near_plane`, `near_segment`, `inside`.
+    /// See docs/model.md and data/configs/.
     Config {
         #[command(flatten)]
         problem: ProblemArgs,
