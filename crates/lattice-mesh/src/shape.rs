@@ -305,10 +305,9 @@ impl Lattice {
     pub fn retain(&self, keep: &[bool]) -> Lattice {
         assert_eq!(keep.len(), self.len(), "one flag per particle");
         let mut index = vec![u32::MAX; self.len()];
-        let mut next = 0u32;
-        for (p, _) in keep.iter().enumerate().filter(|(_, k)| **k) {
+        let kept = keep.iter().enumerate().filter(|(_, k)| **k);
+        for (next, (p, _)) in (0u32..).zip(kept) {
             index[p] = next;
-            next += 1;
         }
         let bonds = self
             .bonds
