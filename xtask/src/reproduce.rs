@@ -72,10 +72,11 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::bench::{Row, parse_row};
 use crate::json::json_num;
 use crate::paper::{Best, Matrix, Paper};
 use crate::run_cache::{Planned, RunCache, execute, run_all};
-use crate::{Row, parse_row, root, stdout_of};
+use crate::{root, stdout_of};
 
 mod failure;
 mod sections;

@@ -110,6 +110,25 @@ fn is_paper_rule(rule: &beam_fem::AxialRule) -> bool {
     *rule == beam_fem::AxialRule::Paper
 }
 
+impl MaterialConfig {
+    /// The material of the built-in problems of dimension `dim` (see the module's
+    /// commentary).
+    pub fn builtin(dim: usize) -> Self {
+        Self {
+            young: 1.0,
+            inertia_factor: Some(default_inertia_factor(dim)),
+            target_young: None,
+            target_poisson: None,
+            eps_cr: 1e-3,
+            theta_cr: 1e-2,
+            thickness: 1.0,
+            linear_criterion: false,
+            strength_disorder: None,
+            breaking: beam_fem::AxialRule::Paper,
+        }
+    }
+}
+
 /// Strength disorder: bond `b`'s thresholds are `x_b·eps_cr` and `x_b·theta_cr`, with `x_b`
 /// drawn from `law` (mean 1) by [`beam_fem::strength_factors`] in the order of the
 /// generated lattice's bonds, before the notches are cut (so a notch changes no other
@@ -761,18 +780,7 @@ impl RunConfig {
             "pb" => 3,
             _ => 2,
         };
-        let material = MaterialConfig {
-            young: 1.0,
-            inertia_factor: Some(default_inertia_factor(dim)),
-            target_young: None,
-            target_poisson: None,
-            eps_cr: 1e-3,
-            theta_cr: 1e-2,
-            thickness: 1.0,
-            linear_criterion: false,
-            strength_disorder: None,
-            breaking: beam_fem::AxialRule::Paper,
-        };
+        let material = MaterialConfig::builtin(dim);
         let bc = |select: Selection, dofs: &[&str], value: f64| BoundaryCondition {
             select,
             dofs: dofs.iter().map(|s| s.to_string()).collect(),
