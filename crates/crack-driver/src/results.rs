@@ -581,50 +581,61 @@ impl ResultWriter {
     #[track_caller]
     fn write_snapshot(&self, state: &FinalState) -> Result<(), ResultsError> {
         let q = check_state(&self.mesh, state);
-        let tmp = tmp_path(&self.path);
-        remove_stale_tmp(&self.path)?;
-        let h5 = |source| ResultsError::Hdf5 {
-            path: tmp.clone(),
-            source,
-        };
-        let file = File::with_options()
-            .with_fapl(|p| {
-                p.fclose_degree(hdf5::file::FileCloseDegree::Strong)
-                    .file_locking(false)
-            })
-            .with_fcpl(|p| {
-                p.obj_track_times(false)
-                    .attr_creation_order(hdf5::file::AttrCreationOrder::Tracked)
-            })
-            .create(&tmp)
-            .map_err(h5)?;
-        write_contents(
-            &file,
-            &self.meta,
-            &self.mesh,
-            &self.steps,
-            state,
-            q,
-            self.checkpoint_every,
-        )
-        .map_err(h5)?;
-        file.close().map_err(h5)?;
-        let io_err = |path: &Path| {
-            let path = path.to_owned();
-            move |source| ResultsError::Io { path, source }
-        };
-        fs::File::open(&tmp)
-            .and_then(|f| f.sync_all())
-            .map_err(io_err(&tmp))?;
-        fs::rename(&tmp, &self.path).map_err(io_err(&self.path))?;
-        // Syncing the directory makes the rename durable across a power loss; a killed
-        // process needs no more than the rename. Some file systems refuse to sync a
-        // directory, so this is best effort rather than a reason to stop a long run.
-        if let Ok(dir) = fs::File::open(parent_dir(&self.path)) {
-            let _ = dir.sync_all();
-        }
-        Ok(())
+        write_atomically(&self.path, |file| {
+            write_contents(
+                file,
+                &self.meta,
+                &self.mesh,
+                &self.steps,
+                state,
+                q,
+                self.checkpoint_every,
+            )
+        })
     }
+}
+
+/// Writes an HDF5 file with `contents` to `<path>.tmp`, syncs it and renames it over
+/// `path` (the crash guarantee of the [module documentation](self)): a reader of `path`
+/// sees the previous file or the new one, never a part of it.
+pub(crate) fn write_atomically(
+    path: &Path,
+    contents: impl FnOnce(&File) -> hdf5::Result<()>,
+) -> Result<(), ResultsError> {
+    let tmp = tmp_path(path);
+    remove_stale_tmp(path)?;
+    let h5 = |source| ResultsError::Hdf5 {
+        path: tmp.clone(),
+        source,
+    };
+    let file = File::with_options()
+        .with_fapl(|p| {
+            p.fclose_degree(hdf5::file::FileCloseDegree::Strong)
+                .file_locking(false)
+        })
+        .with_fcpl(|p| {
+            p.obj_track_times(false)
+                .attr_creation_order(hdf5::file::AttrCreationOrder::Tracked)
+        })
+        .create(&tmp)
+        .map_err(h5)?;
+    contents(&file).map_err(h5)?;
+    file.close().map_err(h5)?;
+    let io_err = |path: &Path| {
+        let path = path.to_owned();
+        move |source| ResultsError::Io { path, source }
+    };
+    fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .map_err(io_err(&tmp))?;
+    fs::rename(&tmp, path).map_err(io_err(path))?;
+    // Syncing the directory makes the rename durable across a power loss; a killed
+    // process needs no more than the rename. Some file systems refuse to sync a
+    // directory, so this is best effort rather than a reason to stop a long run.
+    if let Ok(dir) = fs::File::open(parent_dir(path)) {
+        let _ = dir.sync_all();
+    }
+    Ok(())
 }
 
 /// Reads a result file written by [`ResultWriter`]: metadata, mesh, saved steps and the
@@ -688,7 +699,7 @@ fn remove_stale_tmp(path: &Path) -> Result<(), ResultsError> {
 
 /// Checks, with plain file system calls whose errors are clearer than HDF5's, that the file
 /// and its temporary can be created.
-fn check_writable(path: &Path) -> Result<(), ResultsError> {
+pub(crate) fn check_writable(path: &Path) -> Result<(), ResultsError> {
     let not_writable = |reason: &str, source| ResultsError::NotWritable {
         path: path.to_owned(),
         reason: reason.to_owned(),
@@ -852,21 +863,21 @@ fn check_meta(meta: &RunMeta) -> Result<(), ResultsError> {
 // Writing
 // ---------------------------------------------------------------------------------------
 
-fn vlen(s: &str) -> hdf5::Result<VarLenUnicode> {
+pub(crate) fn vlen(s: &str) -> hdf5::Result<VarLenUnicode> {
     VarLenUnicode::from_str(s).map_err(|e| hdf5::Error::from(e.to_string()))
 }
 
-fn attr_str(loc: &Location, name: &str, value: &str) -> hdf5::Result<()> {
+pub(crate) fn attr_str(loc: &Location, name: &str, value: &str) -> hdf5::Result<()> {
     loc.new_attr::<VarLenUnicode>()
         .create(name)?
         .write_scalar(&vlen(value)?)
 }
 
-fn attr_scalar<T: H5Type>(loc: &Location, name: &str, value: T) -> hdf5::Result<()> {
+pub(crate) fn attr_scalar<T: H5Type>(loc: &Location, name: &str, value: T) -> hdf5::Result<()> {
     loc.new_attr::<T>().create(name)?.write_scalar(&value)
 }
 
-fn dataset<T: H5Type>(g: &Group, name: &str, shape: &[usize], data: &[T]) -> hdf5::Result<()> {
+pub(crate) fn dataset<T: H5Type>(g: &Group, name: &str, shape: &[usize], data: &[T]) -> hdf5::Result<()> {
     debug_assert_eq!(shape.iter().product::<usize>(), data.len());
     let ds = g
         .new_dataset::<T>()
@@ -986,7 +997,7 @@ struct Contents {
 /// The first bytes of an HDF5 file without user block.
 const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
-fn open_for_reading(path: &Path) -> Result<File, ResultsError> {
+pub(crate) fn open_for_reading(path: &Path) -> Result<File, ResultsError> {
     match fs::metadata(path) {
         Err(e) if e.kind() == io::ErrorKind::NotFound => {
             return Err(ResultsError::NotFound {
@@ -1175,13 +1186,13 @@ fn read_steps(g: &Group) -> Result<Vec<StepRecord>, String> {
         .collect())
 }
 
-fn get_attr<T: H5Type>(file: &File, name: &str) -> Result<T, String> {
+pub(crate) fn get_attr<T: H5Type>(file: &File, name: &str) -> Result<T, String> {
     file.attr(name)
         .and_then(|a| a.read_scalar::<T>())
         .map_err(|e| format!("root attribute {name:?}: {e}"))
 }
 
-fn get_str(file: &File, name: &str) -> Result<String, String> {
+pub(crate) fn get_str(file: &File, name: &str) -> Result<String, String> {
     get_attr::<VarLenUnicode>(file, name).map(|s| s.as_str().to_owned())
 }
 
@@ -1191,7 +1202,7 @@ fn get_group(file: &File, name: &str) -> Result<Group, String> {
 
 /// Reads a dataset whose shape must match `shape` (`None`: any extent), returning the data
 /// in row-major order and the actual shape.
-fn get_data<T: H5Type>(
+pub(crate) fn get_data<T: H5Type>(
     g: &Group,
     name: &str,
     shape: &[Option<usize>],
