@@ -9,6 +9,8 @@
 //! - [`model`]: a configured lattice with its free-dof system.
 //! - [`connectivity`]: incremental detection of fragments cut off by a break.
 //! - [`run`]: the loading algorithms and the run loop.
+//! - [`ensemble`]: one run per lattice seed of a range, and the statistics of their peak
+//!   forces.
 //! - [`rigid`]: whether the Dirichlet conditions fix every rigid-body motion.
 //! - [`certify`]: certified early stopping of the elastic-prediction solves.
 //! - [`results`]: the HDF5 result file, crash-safe checkpoints and resume.
@@ -24,6 +26,7 @@
 pub mod certify;
 pub mod config;
 pub mod connectivity;
+pub mod ensemble;
 pub mod error;
 pub mod facets;
 pub mod model;

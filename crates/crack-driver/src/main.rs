@@ -5,6 +5,8 @@
 //! crack run --problem p0 --solver srks-explicit --out p0.h5 --json
 //! crack run --config my_problem.toml --solver direct --out my.h5
 //! crack run --resume p0.h5
+//! crack ensemble --problem p0 --cells 32,32 --seeds 1..=8 --jobs 2 --out p0-ensemble
+//! crack plot --ensemble p0-ensemble --out figures
 //! crack config --problem pa > pa.toml
 //! ```
 
@@ -15,6 +17,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use crack_driver::config::{Algorithm, RunConfig};
+use crack_driver::ensemble::{ENSEMBLE_FILE, EnsembleOptions, SeedRange};
 use crack_driver::run::{RunOptions, SolverChoice};
 
 #[derive(Parser, Debug)]
@@ -92,11 +95,16 @@ enum Command {
     },
     /// Draw PNG figures of result files: force-displacement, iterations per system
     /// (several files overlaid) and the crack pictures of the first file (3D: an
-    /// isometric view and two cut planes).
+    /// isometric view and two cut planes). With --ensemble: the force-displacement curves
+    /// of every seed with their mean and min-max envelope, and the Weibull plot of the
+    /// peak forces.
     Plot {
         /// Result files.
-        #[arg(long = "in", required = true, num_args = 1..)]
+        #[arg(long = "in", required_unless_present = "ensemble", num_args = 1..)]
         input: Vec<PathBuf>,
+        /// The directory of `crack ensemble` (or its ensemble.h5).
+        #[arg(long, conflicts_with = "input")]
+        ensemble: Option<PathBuf>,
         /// Output directory (created).
         #[arg(long)]
         out: PathBuf,
@@ -131,12 +139,51 @@ enum Command {
     },
     /// Run the fracture simulation and write the HDF5 result file.
     Run(Box<RunArgs>),
+    /// Run one simulation per seed of a range into a directory, then tabulate their peak
+    /// forces.
+    ///
+    /// Seed S gives DIR/seed-NNNN.h5 (S zero-padded to 4 digits or more), the file `crack
+    /// run --seed S --out DIR/seed-NNNN.h5` with the same options writes; the seed is
+    /// problem.seed, and that of a strength_disorder without its own seed. A seed whose
+    /// file is finished is skipped, an interrupted one resumed (as `crack run --resume`),
+    /// so a killed ensemble continues where it stopped when run again. Then
+    /// DIR/ensemble.h5 gets one row per seed (seed, peak force, displacement at the peak,
+    /// steps, broken bonds, wall time, status; see docs/hdf5-layout.md) and
+    /// DIR/ensemble.json the rows with the mean, sample standard deviation, minimum and
+    /// maximum of the peak force. A seed that fails is reported with its error, the
+    /// others' files are kept, and the command exits non-zero.
+    ///
+    /// Example: crack ensemble --problem p0 --cells 32,32 --seeds 1..=8 --jobs 2 --out ens
+    Ensemble(Box<EnsembleArgs>),
 }
 
 #[derive(clap::Args, Debug)]
 struct RunArgs {
     #[command(flatten)]
     problem: ProblemArgs,
+    #[command(flatten)]
+    solve: SolveArgs,
+    /// Result file (HDF5).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run stored in this file (and keep writing to it).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Write the system sequence as Matrix Market files for `krylov-seq`, with
+    /// `dofs.csv` (particle, component and nucleus of every free dof).
+    #[arg(long)]
+    dump_systems: Option<PathBuf>,
+    /// Print one JSON summary object.
+    #[arg(long)]
+    json: bool,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The options of how a run solves, shared by `crack run` and `crack ensemble`.
+#[derive(clap::Args, Debug)]
+struct SolveArgs {
     /// pcg, pcg-reortho, girks, srks, srks-explicit, direct, direct-update,
     /// srks-adaptive, auto, or dd (domain decomposition into --parts parts).
     #[arg(long, default_value = "srks-explicit")]
@@ -173,25 +220,9 @@ struct RunArgs {
     /// Worker threads (results are identical for any count).
     #[arg(long, default_value_t = 1)]
     threads: usize,
-    /// Result file (HDF5).
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Continue the run stored in this file (and keep writing to it).
-    #[arg(long)]
-    resume: Option<PathBuf>,
     /// Checkpoint the result file every N steps.
     #[arg(long, default_value_t = 20)]
     checkpoint_every: usize,
-    /// Write the system sequence as Matrix Market files for `krylov-seq`, with
-    /// `dofs.csv` (particle, component and nucleus of every free dof).
-    #[arg(long)]
-    dump_systems: Option<PathBuf>,
-    /// Print one JSON summary object.
-    #[arg(long)]
-    json: bool,
-    /// No progress output.
-    #[arg(long)]
-    quiet: bool,
     /// Stop each iterative solve as soon as the next bond to break is certified
     /// (elastic prediction; results then carry the certified, not the full, accuracy).
     #[arg(long)]
@@ -203,6 +234,32 @@ struct RunArgs {
     /// dissection) or auto (the one with the cheaper factorisation).
     #[arg(long, default_value = "auto")]
     ordering: String,
+}
+
+/// `crack ensemble`: one run per seed into a directory, then the table of their peaks.
+#[derive(clap::Args, Debug)]
+struct EnsembleArgs {
+    #[command(flatten)]
+    problem: ProblemArgs,
+    #[command(flatten)]
+    solve: SolveArgs,
+    /// The seeds: A..=B (B included), A..B (B excluded) or one seed A, e.g. 1..=8.
+    #[arg(long, required = true)]
+    seeds: String,
+    /// Seeds run at once, each with --threads worker threads (results are identical for
+    /// any count).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Directory of the seed files `seed-NNNN.h5`, `ensemble.h5` and `ensemble.json`
+    /// (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// No log line per seed.
+    #[arg(long)]
+    quiet: bool,
 }
 
 fn load_config(p: &ProblemArgs) -> anyhow::Result<RunConfig> {
@@ -252,9 +309,13 @@ fn error_chain(e: &anyhow::Error) -> String {
 }
 
 fn init_logging(quiet: bool) {
-    let level = if quiet { "warn" } else { "info" };
+    init_logging_with(if quiet { "warn" } else { "info" });
+}
+
+/// Log lines to stderr as `RUST_LOG` says, or else as `directives` (an `EnvFilter`).
+fn init_logging_with(directives: &str) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(directives));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -293,7 +354,16 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 println!("crack facets drawn as stand-in hexagons: {reason}");
             }
         }
-        Command::Plot { input, out } => plot(&input, &out)?,
+        Command::Plot {
+            input,
+            ensemble: None,
+            out,
+        } => plot(&input, &out)?,
+        Command::Plot {
+            ensemble: Some(dir),
+            out,
+            ..
+        } => plot_ensemble(&dir, &out)?,
         Command::PlotSweep {
             delta,
             ritz,
@@ -313,6 +383,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             plot_sweep(&sweep, pcg_iterations.zip(pcg_time), &title, &out)?;
         }
         Command::Run(args) => run(*args)?,
+        Command::Ensemble(args) => ensemble(*args)?,
     }
     Ok(())
 }
@@ -375,7 +446,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     let (json, quiet) = (args.json, args.quiet);
     init_logging(quiet || json);
-    let config = run_config(&args)?;
+    let config = run_config(&args.problem, &args.solve)?;
     let options = run_options(args, 1)?;
     let summary = crack_driver::run::run(&config, &options)?;
     if json || !quiet {
@@ -414,7 +485,7 @@ mod mpi_launch {
         let root = exchange.rank() == 0;
         let (json, quiet) = (args.json, args.quiet);
         init_logging(quiet || json || !root);
-        let outcome = run_config(&args).and_then(|config| {
+        let outcome = run_config(&args.problem, &args.solve).and_then(|config| {
             let mut options = run_options(args, exchange.ranks())?;
             options.progress &= root;
             options.quiet |= !root;
@@ -437,10 +508,10 @@ mod mpi_launch {
     }
 }
 
-/// The problem of `crack run` with `--algorithm`, `--max-steps`, `--force-drop`,
-/// `--increment` and `--no-equilibrate` applied, validated.
-fn run_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
-    let mut config = load_config(&args.problem)?;
+/// The problem of `crack run` or `crack ensemble` with `--algorithm`, `--max-steps`,
+/// `--force-drop`, `--increment` and `--no-equilibrate` applied, validated.
+fn run_config(problem: &ProblemArgs, args: &SolveArgs) -> anyhow::Result<RunConfig> {
+    let mut config = load_config(problem)?;
     let loading = &mut config.loading;
     if let Some(a) = &args.algorithm {
         loading.algorithm = match a.as_str() {
@@ -469,6 +540,27 @@ fn run_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
 
 /// The run options of `crack run`: solver, ordering, output (or the resumed file).
 fn run_options(args: RunArgs, ranks: usize) -> anyhow::Result<RunOptions> {
+    let out = match (args.out, &args.resume) {
+        (Some(o), Some(r)) if &o != r => anyhow::bail!(
+            "--out {} differs from --resume {}: a resumed run keeps writing to its own file",
+            o.display(),
+            r.display()
+        ),
+        (Some(o), _) => o,
+        (None, Some(r)) => r.clone(),
+        (None, None) => anyhow::bail!("--out F.h5 is required"),
+    };
+    let (json, quiet) = (args.json, args.quiet);
+    let mut options = solve_options(&args.solve, ranks, out)?;
+    options.resume = args.resume.is_some();
+    options.dump_systems = args.dump_systems;
+    options.progress = !quiet && !json && std::io::stderr().is_terminal();
+    options.quiet = quiet || json;
+    Ok(options)
+}
+
+/// The run options of the solver arguments, for a quiet run writing to `out`.
+fn solve_options(args: &SolveArgs, ranks: usize, out: PathBuf) -> anyhow::Result<RunOptions> {
     let solver: SolverChoice = args.solver.parse()?;
     let parts = args.parts.unwrap_or(ranks.max(2));
     if solver.decomposed && parts == 0 {
@@ -483,17 +575,6 @@ fn run_options(args: RunArgs, ranks: usize) -> anyhow::Result<RunOptions> {
             args.ordering
         )
     })?;
-    let out = match (args.out, &args.resume) {
-        (Some(o), Some(r)) if &o != r => anyhow::bail!(
-            "--out {} differs from --resume {}: a resumed run keeps writing to its own file",
-            o.display(),
-            r.display()
-        ),
-        (Some(o), _) => o,
-        (None, Some(r)) => r.clone(),
-        (None, None) => anyhow::bail!("--out F.h5 is required"),
-    };
-    let (json, quiet) = (args.json, args.quiet);
     Ok(RunOptions {
         solver,
         parts,
@@ -502,16 +583,62 @@ fn run_options(args: RunArgs, ranks: usize) -> anyhow::Result<RunOptions> {
         tol: args.tol,
         threads: args.threads,
         out,
-        resume: args.resume.is_some(),
+        resume: false,
         max_steps_override: args.max_steps,
         checkpoint_every: args.checkpoint_every,
-        dump_systems: args.dump_systems,
-        progress: !quiet && !json && std::io::stderr().is_terminal(),
-        quiet: quiet || json,
+        dump_systems: None,
+        progress: false,
+        quiet: true,
         certify: args.certify,
         certify_load_tol: args.certify_load_tol,
         ordering,
     })
+}
+
+/// `crack ensemble`: every seed's run as `crack run --seed S` would make it, the table,
+/// the summary; a failed seed makes the command fail after the others have run.
+fn ensemble(args: EnsembleArgs) -> anyhow::Result<()> {
+    if mpi_launch::ranks() > 1 {
+        anyhow::bail!("crack ensemble runs in one process: start it without mpirun");
+    }
+    if args.problem.seed.is_some() {
+        anyhow::bail!("--seed is set for each run by --seeds; leave it out");
+    }
+    let (json, quiet) = (args.json, args.quiet);
+    // Only the ensemble's own line per seed: the runs' logs would interleave.
+    init_logging_with(if quiet || json {
+        "warn"
+    } else {
+        "warn,crack_driver::ensemble=info"
+    });
+    let seeds: SeedRange = args.seeds.parse().map_err(anyhow::Error::msg)?;
+    let config = run_config(&args.problem, &args.solve)?;
+    let run = solve_options(&args.solve, 1, PathBuf::new())?;
+    let options = EnsembleOptions {
+        seeds,
+        jobs: args.jobs,
+        dir: args.out,
+        run,
+    };
+    let summary = crack_driver::ensemble::run(&config, &options)?;
+    if json || !quiet {
+        print_json(&summary, json)?;
+    }
+    if !summary.failed.is_empty() {
+        let list: Vec<String> = summary
+            .failed
+            .iter()
+            .map(|f| format!("seed {}: {}", f.seed, f.error))
+            .collect();
+        anyhow::bail!(
+            "{} of {} seeds failed (the others are in {}): {}",
+            summary.failed.len(),
+            seeds.len(),
+            options.dir.join(ENSEMBLE_FILE).display(),
+            list.join("; ")
+        );
+    }
+    Ok(())
 }
 
 /// Figures of one or more result files, labelled by their solver.
@@ -569,5 +696,22 @@ fn plot(inputs: &[PathBuf], out: &std::path::Path) -> anyhow::Result<()> {
         names.join(", "),
         out.display()
     );
+    Ok(())
+}
+
+/// The figures of an ensemble: its directory, or its `ensemble.h5` in it.
+fn plot_ensemble(path: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()> {
+    let table = if path.is_dir() {
+        path.join(ENSEMBLE_FILE)
+    } else {
+        path.to_owned()
+    };
+    let written = crack_driver::plot::ensemble_figures(&table, out)?;
+    let names: Vec<String> = written
+        .iter()
+        .filter_map(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .collect();
+    println!("wrote {} to {}", names.join(", "), out.display());
     Ok(())
 }

@@ -16,6 +16,8 @@
 //!   mid-planes z = middle and x = middle of the box, coloured the same way.
 //! - [`delta_sweep`]: Ritz vectors kept, total iterations and time against the Ritz
 //!   threshold δ, with PCG's as a reference (Figs 8 and 10).
+//! - [`ensemble_figures`]: what `crack plot --ensemble` draws ([`ensemble`]): the band of
+//!   the seeds' force–displacement curves and the Weibull plot of their peak forces.
 //!
 //! Text is drawn with DejaVu Sans, embedded in the binary (`data/DejaVuSans.ttf`, Bitstream
 //! Vera licence, `data/LICENSE-DejaVu.txt`) and registered with plotters once per process
@@ -41,6 +43,10 @@ use plotters::style::{FontStyle, register_font};
 
 use crate::facets::{Facets, facets_of};
 use crate::results::{ResultsError, read_results};
+
+pub mod ensemble;
+
+pub use ensemble::ensemble_figures;
 
 /// Size of the curve plots, in pixels.
 pub const PLOT_SIZE: (u32, u32) = (1000, 700);
@@ -68,6 +74,14 @@ pub enum PlotError {
     /// The result file cannot be read ([`crack_picture`]).
     #[error(transparent)]
     Results(#[from] ResultsError),
+    /// There is nothing to draw, e.g. an ensemble without a finished seed.
+    #[error("{}: {reason}", path.display())]
+    Empty {
+        /// The file read.
+        path: PathBuf,
+        /// What is missing.
+        reason: String,
+    },
     /// Drawing or encoding the PNG failed, e.g. the file cannot be written.
     #[error("cannot draw {}: {reason}", path.display())]
     Draw {

@@ -155,7 +155,7 @@ impl RunOptions {
         }
     }
 
-    fn params(&self) -> Params {
+    pub(crate) fn params(&self) -> Params {
         let mut p = Params {
             strategy: self.solver.strategy,
             threads: self.threads.max(1),
@@ -463,7 +463,7 @@ pub fn run_on(
     simulation::run(config, options, exchange)
 }
 
-fn algorithm_name(a: Algorithm) -> &'static str {
+pub(crate) fn algorithm_name(a: Algorithm) -> &'static str {
     match a {
         Algorithm::ElasticPrediction => "elastic-prediction",
         Algorithm::Monotonic => "monotonic",
