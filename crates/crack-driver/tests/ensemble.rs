@@ -24,6 +24,13 @@ fn tmp(name: &str) -> PathBuf {
     path
 }
 
+/// A file of the test directory, kept if it exists.
+fn tmp_file(name: &str) -> PathBuf {
+    std::env::temp_dir()
+        .join(format!("crack-ensemble-tests-{}", std::process::id()))
+        .join(name)
+}
+
 fn crack() -> Command {
     Command::new(env!("CARGO_BIN_EXE_crack"))
 }
@@ -110,9 +117,11 @@ fn every_seed_equals_its_single_run_for_any_job_count() {
         assert!(table.failed.is_empty());
         for (k, &seed) in seeds.iter().enumerate() {
             let path = dir.join(format!("seed-000{seed}.h5"));
-            let (meta, _, steps, last) = read_results(&path).unwrap();
-            assert_eq!(meta.seed, seed);
+            let (meta, mesh, steps, last) = read_results(&path).unwrap();
+            let single = read_results(&tmp_file(&format!("single-{seed}.h5"))).unwrap();
             let what = format!("jobs {jobs}, seed {seed}");
+            assert_eq!(meta.seed, seed);
+            assert_eq!((&meta, &mesh), (&single.0, &single.1), "{what}: metadata, mesh");
             assert_same_run(&(steps, last), &reference[k], &what);
             // The row holds the values recomputed from the reference run.
             let (steps, last) = &reference[k];
@@ -343,4 +352,38 @@ fn plot_draws_the_band_and_the_weibull_plot() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("kind"), "{err}");
+}
+
+#[test]
+fn the_seed_also_sets_the_strength_factors_without_their_own_seed() {
+    use crack_driver::config::StrengthDisorder;
+    let mut config = small_p0();
+    config.loading.max_steps = 10;
+    config.material.strength_disorder = Some(StrengthDisorder {
+        law: beam_fem::StrengthLaw::Weibull { modulus: 6.0 },
+        seed: None,
+    });
+    let dir = tmp("disorder");
+    let options = EnsembleOptions {
+        seeds: "4..=5".parse().unwrap(),
+        jobs: 2,
+        dir: dir.clone(),
+        run: RunOptions::new("direct".parse().unwrap(), PathBuf::new()),
+    };
+    crack_driver::ensemble::run(&config, &options).unwrap();
+    let mut factors = Vec::new();
+    for seed in [4, 5] {
+        let mut single = config.clone();
+        single.problem.seed = seed;
+        let out = tmp_file(&format!("disorder-single-{seed}.h5"));
+        run(&single, &RunOptions::new("direct".parse().unwrap(), out.clone())).unwrap();
+        let (_, mesh, steps, _) = read_results(&dir.join(seed_file_name(seed))).unwrap();
+        let (_, reference, ref_steps, _) = read_results(&out).unwrap();
+        assert!(!mesh.strength_factor.is_empty());
+        assert_eq!(mesh, reference, "seed {seed}");
+        let bonds = |s: &[StepRecord]| s.iter().map(|r| r.broken_bond).collect::<Vec<_>>();
+        assert_eq!(bonds(&steps), bonds(&ref_steps), "seed {seed}");
+        factors.push(mesh.strength_factor);
+    }
+    assert_ne!(factors[0], factors[1], "the factors follow the seed");
 }
