@@ -362,7 +362,9 @@ pub fn run(config: &RunConfig, options: &EnsembleOptions) -> Result<EnsembleSumm
 /// The checks made before any seed runs.
 fn check(config: &RunConfig, options: &EnsembleOptions) -> Result<(), DriverError> {
     if options.jobs == 0 {
-        return Err(DriverError::InvalidOptions("--jobs must be at least 1".into()));
+        return Err(DriverError::InvalidOptions(
+            "--jobs must be at least 1".into(),
+        ));
     }
     if options.run.dump_systems.is_some() {
         return Err(DriverError::InvalidOptions(

@@ -877,7 +877,12 @@ pub(crate) fn attr_scalar<T: H5Type>(loc: &Location, name: &str, value: T) -> hd
     loc.new_attr::<T>().create(name)?.write_scalar(&value)
 }
 
-pub(crate) fn dataset<T: H5Type>(g: &Group, name: &str, shape: &[usize], data: &[T]) -> hdf5::Result<()> {
+pub(crate) fn dataset<T: H5Type>(
+    g: &Group,
+    name: &str,
+    shape: &[usize],
+    data: &[T],
+) -> hdf5::Result<()> {
     debug_assert_eq!(shape.iter().product::<usize>(), data.len());
     let ds = g
         .new_dataset::<T>()

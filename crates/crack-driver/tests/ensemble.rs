@@ -54,7 +54,11 @@ fn single_run(seed: u64, out: &Path) -> (Vec<StepRecord>, FinalState) {
 }
 
 /// The steps agree bit for bit (timings aside), and so do the final states.
-fn assert_same_run(a: &(Vec<StepRecord>, FinalState), b: &(Vec<StepRecord>, FinalState), what: &str) {
+fn assert_same_run(
+    a: &(Vec<StepRecord>, FinalState),
+    b: &(Vec<StepRecord>, FinalState),
+    what: &str,
+) {
     assert_eq!(a.0.len(), b.0.len(), "{what}: step count");
     for (k, (x, y)) in a.0.iter().zip(&b.0).enumerate() {
         assert_eq!(x.broken_bond, y.broken_bond, "{what}: bond of step {k}");
@@ -74,7 +78,15 @@ fn assert_same_run(a: &(Vec<StepRecord>, FinalState), b: &(Vec<StepRecord>, Fina
 
 fn ensemble_cli(seeds: &str, jobs: usize, out: &Path) -> std::process::Output {
     crack()
-        .args(["ensemble", "--problem", "p0", "--cells", "12,12", "--solver", "direct"])
+        .args([
+            "ensemble",
+            "--problem",
+            "p0",
+            "--cells",
+            "12,12",
+            "--solver",
+            "direct",
+        ])
         .args(["--max-steps", &MAX_STEPS.to_string(), "--seeds", seeds])
         .args(["--jobs", &jobs.to_string(), "--json", "--out"])
         .arg(out)
@@ -121,7 +133,11 @@ fn every_seed_equals_its_single_run_for_any_job_count() {
             let single = read_results(&tmp_file(&format!("single-{seed}.h5"))).unwrap();
             let what = format!("jobs {jobs}, seed {seed}");
             assert_eq!(meta.seed, seed);
-            assert_eq!((&meta, &mesh), (&single.0, &single.1), "{what}: metadata, mesh");
+            assert_eq!(
+                (&meta, &mesh),
+                (&single.0, &single.1),
+                "{what}: metadata, mesh"
+            );
             assert_same_run(&(steps, last), &reference[k], &what);
             // The row holds the values recomputed from the reference run.
             let (steps, last) = &reference[k];
@@ -268,15 +284,31 @@ fn bad_input_is_rejected_by_name() {
             vec!["--seeds".into(), "5..=2".into()],
             "the first seed 5 is greater than the last 2",
         ),
-        (vec!["--seeds".into(), "x".into()], "--seeds `x`: expected A..=B"),
-        (vec!["--seeds".into(), "1..x".into()], "--seeds `1..x`"),
-        (vec!["--seeds".into(), "3..3".into()], "--seeds `3..3` is empty"),
         (
-            vec!["--seeds".into(), "1..=2".into(), "--jobs".into(), "0".into()],
+            vec!["--seeds".into(), "x".into()],
+            "--seeds `x`: expected A..=B",
+        ),
+        (vec!["--seeds".into(), "1..x".into()], "--seeds `1..x`"),
+        (
+            vec!["--seeds".into(), "3..3".into()],
+            "--seeds `3..3` is empty",
+        ),
+        (
+            vec![
+                "--seeds".into(),
+                "1..=2".into(),
+                "--jobs".into(),
+                "0".into(),
+            ],
             "--jobs must be at least 1",
         ),
         (
-            vec!["--seeds".into(), "1..=2".into(), "--seed".into(), "4".into()],
+            vec![
+                "--seeds".into(),
+                "1..=2".into(),
+                "--seed".into(),
+                "4".into(),
+            ],
             "--seed is set for each run by --seeds",
         ),
     ];
@@ -376,7 +408,11 @@ fn the_seed_also_sets_the_strength_factors_without_their_own_seed() {
         let mut single = config.clone();
         single.problem.seed = seed;
         let out = tmp_file(&format!("disorder-single-{seed}.h5"));
-        run(&single, &RunOptions::new("direct".parse().unwrap(), out.clone())).unwrap();
+        run(
+            &single,
+            &RunOptions::new("direct".parse().unwrap(), out.clone()),
+        )
+        .unwrap();
         let (_, mesh, steps, _) = read_results(&dir.join(seed_file_name(seed))).unwrap();
         let (_, reference, ref_steps, _) = read_results(&out).unwrap();
         assert!(!mesh.strength_factor.is_empty());

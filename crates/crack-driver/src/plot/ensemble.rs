@@ -156,7 +156,10 @@ pub fn force_displacement_band(
     }
     let red = RGBColor(214, 39, 40).stroke_width(2);
     for (name, pick) in [
-        ("min–max envelope", (|e: &(f64, f64, f64, f64)| e.2) as fn(&_) -> f64),
+        (
+            "min–max envelope",
+            (|e: &(f64, f64, f64, f64)| e.2) as fn(&_) -> f64,
+        ),
         ("", |e| e.3),
     ] {
         let drawn = chart
@@ -168,9 +171,9 @@ pub fn force_displacement_band(
             ))
             .map_err(|e| err(&e))?;
         if !name.is_empty() {
-            drawn.label(name).legend(move |(x, y)| {
-                DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, red)
-            });
+            drawn
+                .label(name)
+                .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, red));
         }
     }
     let black = BLACK.stroke_width(3);
