@@ -223,9 +223,10 @@ pub struct SeedRow {
     pub steps: u64,
     /// Broken bonds at the end (ones of `/final/broken`).
     pub broken_bonds: u64,
-    /// The wall time `crack run` reports for the seed ([`crate::run::RunSummary::wall_s`]):
-    /// a resumed seed's includes the stored solve time, a skipped seed's is its stored
-    /// solve time.
+    /// The wall time `crack run` reports for the seed ([`crate::run::RunSummary::wall_s`]);
+    /// a resumed seed's includes the stored solve time of its earlier steps. A skipped
+    /// seed keeps the wall time of the table it was finished in, or without that table
+    /// row gets its stored solve time.
     pub wall_s: f64,
 }
 
@@ -332,12 +333,21 @@ pub struct EnsembleSummary {
 pub fn run(config: &RunConfig, options: &EnsembleOptions) -> Result<EnsembleSummary, DriverError> {
     let wall = Instant::now();
     check(config, options)?;
+    // The wall times of the seeds a previous ensemble in this directory computed.
+    let table = options.dir.join(ENSEMBLE_FILE);
+    let earlier = read_table(&table).map(|t| t.rows).unwrap_or_default();
     let outcomes = run_seeds(config, options);
     let mut rows = Vec::new();
     let mut failed = Vec::new();
     for (seed, outcome) in options.seeds.seeds().zip(outcomes) {
         match outcome {
-            Ok(row) => rows.push(row),
+            Ok(mut row) => {
+                let before = earlier.iter().find(|r| r.seed == seed);
+                if let Some(b) = before.filter(|_| row.action == SeedAction::Skipped) {
+                    row.wall_s = b.wall_s;
+                }
+                rows.push(row);
+            }
             Err(error) => failed.push(SeedFailure { seed, error }),
         }
     }
@@ -354,7 +364,7 @@ pub fn run(config: &RunConfig, options: &EnsembleOptions) -> Result<EnsembleSumm
         failed,
         wall_s: wall.elapsed().as_secs_f64(),
     };
-    table::write_table(&options.dir.join(ENSEMBLE_FILE), &summary)?;
+    table::write_table(&table, &summary)?;
     write_summary(&options.dir.join(SUMMARY_FILE), &summary)?;
     Ok(summary)
 }

@@ -238,6 +238,8 @@ fn finished_seeds_are_skipped_and_interrupted_ones_resumed() {
         let (_, _, s, l) = read_results(f).unwrap();
         assert_same_run(&(s, l), &clean[k], &format!("seed {}", k + 1));
     }
+    // The skipped seed keeps the wall time of the first run.
+    assert_eq!(again.rows[0].wall_s, first.rows[0].wall_s);
     // The table after the restart holds the clean run's values.
     for (a, b) in again.rows.iter().zip(&first.rows) {
         assert_eq!(a.peak_force.to_bits(), b.peak_force.to_bits());
