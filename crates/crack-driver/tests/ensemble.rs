@@ -1,7 +1,8 @@
 //! `crack ensemble` against independent truth: every seed's file equals a single run of
 //! that seed (for any job count), the table and the summary hold the values recomputed
 //! from the seed files, finished seeds are skipped and interrupted ones resumed to the
-//! same results, bad input is rejected by name, and the ensemble figures are drawn.
+//! same results (an ensemble killed by SIGKILL included), a failing seed is named, bad
+//! input is rejected by name, and the ensemble figures are drawn.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -424,4 +425,87 @@ fn the_seed_also_sets_the_strength_factors_without_their_own_seed() {
         factors.push(mesh.strength_factor);
     }
     assert_ne!(factors[0], factors[1], "the factors follow the seed");
+}
+
+#[test]
+fn an_ensemble_killed_part_way_continues_to_the_same_results() {
+    let steps = 150;
+    let dir = tmp("killed");
+    let ensemble = || {
+        let mut c = crack();
+        c.args([
+            "ensemble",
+            "--problem",
+            "p0",
+            "--cells",
+            "20,20",
+            "--solver",
+            "pcg",
+        ])
+        .args([
+            "--checkpoint-every",
+            "3",
+            "--quiet",
+            "--seeds",
+            "1..=2",
+            "--jobs",
+            "2",
+        ])
+        .args(["--max-steps", &steps.to_string(), "--out"])
+        .arg(&dir);
+        c
+    };
+    let mut child = ensemble().spawn().unwrap();
+    let start = std::time::Instant::now();
+    let first = dir.join(seed_file_name(1));
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        if let Ok((_, _, s, _)) = read_results(&first)
+            && s.len() >= 6
+        {
+            break;
+        }
+        assert!(start.elapsed().as_secs() < 120, "no checkpoint appeared");
+    }
+    child.kill().unwrap();
+    assert!(!child.wait().unwrap().success());
+    assert!(
+        !dir.join(ENSEMBLE_FILE).exists(),
+        "the table is written at the end"
+    );
+    let (_, _, partial, last) = read_results(&first).unwrap();
+    assert_eq!(last.status, "running", "seed 1 finished before the kill");
+    assert!(partial.len() < steps);
+    let out = ensemble().output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let table = read_table(&dir.join(ENSEMBLE_FILE)).unwrap();
+    assert_eq!(table.rows.len(), 2);
+    assert_eq!(table.rows[0].action, SeedAction::Resumed);
+    for seed in [1u64, 2] {
+        let mut config = RunConfig::builtin("p0").unwrap();
+        config.scale_cells(&[20, 20]).unwrap();
+        config.loading.max_steps = steps;
+        config.problem.seed = seed;
+        let single = tmp_file(&format!("killed-single-{seed}.h5"));
+        run(
+            &config,
+            &RunOptions::new("pcg".parse().unwrap(), single.clone()),
+        )
+        .unwrap();
+        let (_, _, want, last) = read_results(&single).unwrap();
+        let (_, _, got, got_last) = read_results(&dir.join(seed_file_name(seed))).unwrap();
+        assert_eq!(got.len(), want.len(), "seed {seed}");
+        for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(a.broken_bond, b.broken_bond, "seed {seed}, step {k}");
+            assert_eq!(
+                a.force.to_bits(),
+                b.force.to_bits(),
+                "seed {seed}, step {k}"
+            );
+        }
+        assert_eq!(got_last.broken, last.broken);
+        let row = &table.rows[(seed - 1) as usize];
+        assert_eq!(row.peak_force.to_bits(), peak(&want).0.to_bits());
+    }
 }
