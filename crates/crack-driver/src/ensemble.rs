@@ -620,3 +620,63 @@ pub fn weibull_fit(peaks: &[f64]) -> WeibullFit {
     });
     WeibullFit { points, line }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_ranges_read_both_ends_or_one_seed() {
+        let r = |s: &str| s.parse::<SeedRange>().map(|r| (r.first, r.last));
+        assert_eq!(r("1..4"), Ok((1, 3)));
+        assert_eq!(r("1..=4"), Ok((1, 4)));
+        assert_eq!(r(" 7 "), Ok((7, 7)));
+        assert_eq!(r("0..1"), Ok((0, 0)));
+        assert_eq!(r("2..=2"), Ok((2, 2)));
+        let max = i64::MAX as u64;
+        assert_eq!(r(&format!("{max}")), Ok((max, max)));
+        for (bad, needle) in [
+            ("5..2", "greater than the last 2"),
+            ("5..=4", "greater than the last 4"),
+            ("3..3", "is empty"),
+            ("", "expected A..=B"),
+            ("1..", "expected A..=B"),
+            ("-1..3", "expected A..=B"),
+            ("1...3", "expected A..=B"),
+            ("9223372036854775808", "is larger than"),
+        ] {
+            let e = r(bad).unwrap_err();
+            assert!(e.contains(needle), "{bad}: {e}");
+        }
+        assert_eq!("4..=9".parse::<SeedRange>().unwrap().to_string(), "4..=9");
+        assert_eq!("4..10".parse::<SeedRange>().unwrap().len(), 6);
+    }
+
+    #[test]
+    fn statistics_of_none_one_and_several_values() {
+        let none = Stats::of(&[]);
+        assert_eq!(
+            (none.n, none.mean, none.std, none.min),
+            (0, None, None, None)
+        );
+        let one = Stats::of(&[2.5]);
+        assert_eq!((one.mean, one.std, one.max), (Some(2.5), None, Some(2.5)));
+        // 2, 4, 4, 4, 5, 5, 7, 9: mean 5, sample variance 32/7.
+        let s = Stats::of(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
+        assert_eq!(s.mean, Some(5.0));
+        let std = s.std.unwrap();
+        assert!((std - (32.0f64 / 7.0).sqrt()).abs() < 1e-15, "{std}");
+    }
+
+    #[test]
+    fn a_weibull_fit_needs_two_distinct_positive_peaks() {
+        assert_eq!(weibull_fit(&[1.0]).line, None);
+        assert_eq!(weibull_fit(&[2.0, 2.0]).line, None);
+        let fit = weibull_fit(&[f64::NAN, -1.0, 0.0, 1.0, 2.0]);
+        assert_eq!(fit.points.len(), 2);
+        // Two points, F = 1/4 and 3/4: the line through them.
+        let y = |f: f64| (-(1.0 - f).ln()).ln();
+        let m = (y(0.75) - y(0.25)) / 2f64.ln();
+        assert!((fit.modulus().unwrap() - m).abs() < 1e-14);
+    }
+}
