@@ -5,7 +5,7 @@
 //! Every number comes from one invocation of the release `crack` binary, run from the
 //! workspace root with relative paths, and the exact command stands beside the number it
 //! produced. The one-line JSON that `crack run --json` and `crack mesh --json` print is
-//! read with [`crate::parse_row`] and [`crate::json::json_num`]; the figures are drawn by
+//! read with [`crate::bench::parse_row`] and [`crate::json::json_num`]; the figures are drawn by
 //! `crack plot` and copied into `docs/figures/` under names that say which figure of the
 //! paper they stand for, except the δ sweeps of Figs 8 and 10, which `crack plot-sweep`
 //! draws from the numbers of the sweep's table straight into `docs/figures/`. Result files
