@@ -3,8 +3,10 @@
 //!
 //! A run of every solver on PA to failure takes hours (PCG and SRKS about 1.5 h each), so
 //! the task says what it will run before it starts and how long each solver should take:
-//! it times the first one and three systems of each solver (two short runs) and
-//! extrapolates, the later systems at the cost of the second and third. The fast solvers
+//! it times the first one and five systems of each solver (two short runs) and
+//! extrapolates, the later systems at the cost of the second to fifth. The estimate is a
+//! floor: as the crack grows, the iterative solvers' systems take more iterations (on P0
+//! to failure, PCG's later systems cost about four times its first ones). The fast solvers
 //! run first, and `results/<problem>/summary.md` is rewritten after each solver, so a run
 //! stopped part way keeps the rows it made. PA stops at the paper's 250 systems and PB at
 //! 100 unless `--full`; P0 runs to failure.
@@ -137,10 +139,13 @@ fn run_solver(
     Ok(parse_row(solver, &String::from_utf8_lossy(&output.stdout)))
 }
 
+/// The systems of the longer probe run.
+const PROBE: usize = 5;
+
 /// The wall time of `systems` systems (to failure: `None`, the cost per system) from the
-/// walls of the first one and the first three.
-fn extrapolate(first: f64, three: f64, systems: Option<usize>) -> (f64, Option<f64>) {
-    let later = ((three - first) / 2.0).max(0.0);
+/// walls of the first one and the first [`PROBE`].
+fn extrapolate(first: f64, probe: f64, systems: Option<usize>) -> (f64, Option<f64>) {
+    let later = ((probe - first) / (PROBE - 1) as f64).max(0.0);
     let total = systems.map(|n| first + later * n.saturating_sub(1) as f64);
     (later, total)
 }
@@ -172,15 +177,15 @@ fn announce(crack: &Path, problem: &str, opts: &BenchArgs, max_steps: Option<usi
     let probe = std::env::temp_dir().join(format!("xtask-probe-{}.h5", std::process::id()));
     let mut sum = Some(0.0);
     for solver in &opts.solvers {
-        let walls = [1, 3].map(|m| {
+        let walls = [1, PROBE].map(|m| {
             run_solver(crack, problem, solver, opts, Some(m), &probe).map(|r| (r.wall_s, r.steps))
         });
         match walls {
-            [Ok((first, _)), Ok((three, steps))] if steps >= 3.0 => {
-                let (later, total) = extrapolate(first, three, max_steps);
+            [Ok((first, _)), Ok((probe, steps))] if steps >= PROBE as f64 => {
+                let (later, total) = extrapolate(first, probe, max_steps);
                 let t = total.map_or(String::new(), |t| format!(" ≈ {}", duration(t)));
                 eprintln!(
-                    "xtask:   {solver}{t} (first system {first:.2} s, then {later:.3} s per system)"
+                    "xtask:   {solver}{t} (first system {first:.2} s, then {later:.2e} s per system)"
                 );
                 sum = sum.zip(total).map(|(a, b)| a + b);
             }
@@ -192,7 +197,10 @@ fn announce(crack: &Path, problem: &str, opts: &BenchArgs, max_steps: Option<usi
     }
     let _ = std::fs::remove_file(&probe);
     match sum {
-        Some(t) => eprintln!("xtask:   all ≈ {}", duration(t)),
+        Some(t) => eprintln!(
+            "xtask:   all ≈ {} (from the first systems: a growing crack makes later ones dearer)",
+            duration(t)
+        ),
         None => eprintln!("xtask:   (to failure: the total depends on the systems to failure)"),
     }
 }
@@ -326,12 +334,13 @@ mod tests {
     }
 
     #[test]
-    fn the_estimate_takes_later_systems_at_the_cost_of_the_second_and_third() {
-        // 2 s for the first system, 0.5 s for each of the next two.
-        let (later, total) = extrapolate(2.0, 3.0, Some(250));
+    fn the_estimate_takes_later_systems_at_the_cost_of_the_probed_ones() {
+        // 2 s for the first system, 0.5 s for each of the next four.
+        let (later, total) = extrapolate(2.0, 4.0, Some(250));
         assert_eq!(later, 0.5);
         assert_eq!(total, Some(2.0 + 0.5 * 249.0));
-        assert_eq!(extrapolate(2.0, 3.0, None).1, None);
+        assert_eq!(extrapolate(2.0, 4.0, None).1, None);
+        assert_eq!(extrapolate(2.0, 1.9, Some(9)), (0.0, Some(2.0)));
         assert_eq!(duration(59.6), "1 min 0 s");
         assert_eq!(duration(3.0 * 3600.0 + 125.0), "3 h 2 min");
     }
