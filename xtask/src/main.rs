@@ -8,6 +8,8 @@
 //! cargo xtask bench-pb [options]   the same for PB (first 100 systems unless --full)
 //! cargo xtask reproduce [--quick] [--full STEPS] [--only STEPS] [--jobs N] [--fresh]
 //!                                  the paper's tables and figures into docs/results.md
+//! cargo xtask size-effect [--quick] [--jobs N]
+//!                                  the size-effect study into docs/size-effect.md
 //!
 //! options: --solvers pcg,girks,srks-explicit,...  --max-steps N  --full  --seed S
 //!          --cells 32,32  --threads N  --xi X  --delta D  --no-estimate
@@ -35,6 +37,7 @@ mod pieces;
 mod repo_checks;
 mod reproduce;
 mod run_cache;
+mod size_effect;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -45,9 +48,10 @@ fn main() -> ExitCode {
             ensure_deps().and_then(|()| bench::bench(&task[6..], &args[1..]))
         }
         Some("reproduce") => ensure_deps().and_then(|()| reproduce::reproduce(&args[1..])),
+        Some("size-effect") => ensure_deps().and_then(|()| size_effect::size_effect(&args[1..])),
         _ => {
             eprintln!(
-                "usage: cargo xtask <deps | test | bench-p0 | bench-pa | bench-pb | reproduce> [options]\n\
+                "usage: cargo xtask <deps | test | bench-p0 | bench-pa | bench-pb | reproduce | size-effect> [options]\n\
                  bench options: --solvers a,b,c  --max-steps N  --full  --seed S  --cells nx,ny[,nz]\n\
                  \u{20}              --threads N  --xi X  --delta D"
             );

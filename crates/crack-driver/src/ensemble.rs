@@ -365,7 +365,7 @@ pub fn run(config: &RunConfig, options: &EnsembleOptions) -> Result<EnsembleSumm
         wall_s: wall.elapsed().as_secs_f64(),
     };
     table::write_table(&table, &summary)?;
-    write_summary(&options.dir.join(SUMMARY_FILE), &summary)?;
+    write_json(&options.dir.join(SUMMARY_FILE), &summary)?;
     Ok(summary)
 }
 
@@ -539,7 +539,7 @@ fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// `summary` as pretty JSON at `path`, through a temporary file renamed over it.
-fn write_summary(path: &Path, summary: &EnsembleSummary) -> Result<(), DriverError> {
+pub(crate) fn write_json<T: Serialize>(path: &Path, summary: &T) -> Result<(), DriverError> {
     let io = |path: &Path| {
         let path = path.to_owned();
         move |source| DriverError::Io {

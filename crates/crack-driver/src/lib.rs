@@ -11,6 +11,8 @@
 //! - [`run`]: the loading algorithms and the run loop.
 //! - [`ensemble`]: one run per lattice seed of a range, and the statistics of their peak
 //!   forces.
+//! - [`size_effect`]: ensembles of geometrically similar specimens of several depths, and
+//!   Bažant's size-effect law fitted to their nominal strengths.
 //! - [`rigid`]: whether the Dirichlet conditions fix every rigid-body motion.
 //! - [`certify`]: certified early stopping of the elastic-prediction solves.
 //! - [`results`]: the HDF5 result file, crash-safe checkpoints and resume.
@@ -36,4 +38,5 @@ pub mod plot;
 pub mod results;
 pub mod rigid;
 pub mod run;
+pub mod size_effect;
 pub mod vtk;

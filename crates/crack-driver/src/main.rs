@@ -7,6 +7,8 @@
 //! crack run --resume p0.h5
 //! crack ensemble --problem p0 --cells 32,32 --seeds 1..=8 --jobs 2 --out p0-ensemble
 //! crack plot --ensemble p0-ensemble --out figures
+//! crack size-effect --config data/configs/size-effect-beam.toml --depths 8,16,32,64 \
+//!     --seeds 1..=8 --jobs 2 --solver direct-update --out size-effect
 //! crack config --problem pa > pa.toml
 //! ```
 
@@ -155,6 +157,49 @@ enum Command {
     ///
     /// Example: crack ensemble --problem p0 --cells 32,32 --seeds 1..=8 --jobs 2 --out ens
     Ensemble(Box<EnsembleArgs>),
+    /// Run an ensemble of seeds at each of several depths of geometrically similar
+    /// specimens, then fit Bažant's size-effect law to their nominal strengths.
+    ///
+    /// Depth D (in cells, along the last axis: y in 2D, z in 3D) resizes the
+    /// configuration by D / cells[last] on every axis; its seeds go to DIR/depth-NNNN as
+    /// `crack ensemble` writes them (finished seeds are skipped, killed ones resumed).
+    /// The nominal strength of a seed is P_max / (b D), b the thickness (3D: the extent
+    /// along y). Bažant's law sigma_N = B f_t / sqrt(1 + D/D0) is fitted by the linear
+    /// regression of 1/sigma_N^2 on D over every seed. Writes DIR/size-effect.json (the
+    /// strengths per depth and seed, their statistics and the fit) and
+    /// DIR/size_effect.png (log-log: seeds, means with standard deviations, the law and
+    /// its asymptotes).
+    ///
+    /// Example: crack size-effect --config data/configs/size-effect-beam.toml
+    /// --depths 8,16,32,64 --seeds 1..=8 --jobs 2 --solver direct-update --out se
+    SizeEffect(Box<SizeEffectArgs>),
+}
+
+/// `crack size-effect`.
+#[derive(clap::Args, Debug)]
+struct SizeEffectArgs {
+    #[command(flatten)]
+    problem: ProblemArgs,
+    #[command(flatten)]
+    solve: SolveArgs,
+    /// Depths in cells along the last axis, e.g. 8,16,32,64.
+    #[arg(long, value_delimiter = ',', required = true)]
+    depths: Vec<u32>,
+    /// The seeds of every depth: A..=B, A..B or one seed A.
+    #[arg(long, required = true)]
+    seeds: String,
+    /// Seeds run at once, each with --threads worker threads.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Directory of the study (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// No log line per seed.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -384,6 +429,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Run(args) => run(*args)?,
         Command::Ensemble(args) => ensemble(*args)?,
+        Command::SizeEffect(args) => size_effect(*args)?,
     }
     Ok(())
 }
@@ -713,5 +759,70 @@ fn plot_ensemble(path: &std::path::Path, out: &std::path::Path) -> anyhow::Resul
         .map(|n| n.to_string_lossy().into_owned())
         .collect();
     println!("wrote {} to {}", names.join(", "), out.display());
+    Ok(())
+}
+
+/// `crack size-effect`: the ensembles, the fit, the summary and the figure; a failed seed
+/// makes the command fail after the others have run.
+fn size_effect(args: SizeEffectArgs) -> anyhow::Result<()> {
+    use crack_driver::size_effect::{SUMMARY_FILE, SizeEffectOptions};
+    if mpi_launch::ranks() > 1 {
+        anyhow::bail!("crack size-effect runs in one process: start it without mpirun");
+    }
+    if args.problem.seed.is_some() || args.problem.cells.is_some() {
+        anyhow::bail!(
+            "--seed and --cells are set for each run by --seeds and --depths; leave them out"
+        );
+    }
+    let (json, quiet) = (args.json, args.quiet);
+    init_logging_with(if quiet || json {
+        "warn"
+    } else {
+        "warn,crack_driver::ensemble=info,crack_driver::size_effect=info"
+    });
+    let options = SizeEffectOptions {
+        depths: args.depths,
+        seeds: args.seeds.parse().map_err(anyhow::Error::msg)?,
+        jobs: args.jobs,
+        dir: args.out,
+        run: solve_options(&args.solve, 1, PathBuf::new())?,
+    };
+    let config = run_config(&args.problem, &args.solve)?;
+    let summary = crack_driver::size_effect::run(&config, &options)?;
+    let png = options
+        .dir
+        .join(crack_driver::plot::size_effect::SIZE_EFFECT_FILE);
+    crack_driver::plot::size_effect_plot(&summary, &png)?;
+    if json || !quiet {
+        print_json(&summary, json)?;
+    }
+    let failed: Vec<String> = summary
+        .rows
+        .iter()
+        .flat_map(|r| {
+            r.failed
+                .iter()
+                .map(move |f| format!("depth {}, seed {}: {}", r.depth, f.seed, f.error))
+        })
+        .collect();
+    if !failed.is_empty() {
+        anyhow::bail!(
+            "{} seeds failed (the others are in {}): {}",
+            failed.len(),
+            options.dir.join(SUMMARY_FILE).display(),
+            failed.join("; ")
+        );
+    }
+    if summary.fit.is_none() && summary.rows.len() < 2 {
+        anyhow::bail!("Bažant's law needs at least two depths to fit: give more --depths");
+    }
+    if summary.fit.is_none() {
+        anyhow::bail!(
+            "the nominal strengths in {} show no size effect that Bažant's law fits (they do \
+             not fall with the depth, or fall faster than D^(-1/2)); see {}",
+            options.dir.join(SUMMARY_FILE).display(),
+            png.display()
+        );
+    }
     Ok(())
 }

@@ -45,8 +45,10 @@ use crate::facets::{Facets, facets_of};
 use crate::results::{ResultsError, read_results};
 
 pub mod ensemble;
+pub mod size_effect;
 
 pub use ensemble::ensemble_figures;
+pub use size_effect::size_effect_plot;
 
 /// Size of the curve plots, in pixels.
 pub const PLOT_SIZE: (u32, u32) = (1000, 700);

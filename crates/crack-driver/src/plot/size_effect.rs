@@ -1,0 +1,157 @@
+//! The figure of a size-effect study (`crack size-effect`): the nominal strength σ_N of
+//! every seed against the depth D on log–log axes, the mean and standard deviation at each
+//! depth, Bažant's fitted law and its two asymptotes (strength theory, σ_N = B f_t, and
+//! linear elastic fracture mechanics, σ_N = B f_t √(D₀/D)); see
+//! [`crate::size_effect`].
+
+use std::path::Path;
+
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+
+use super::{PLOT_SIZE, PlotError, axis_range, draw_err, ensure_font};
+use crate::size_effect::SizeEffectSummary;
+
+/// The file of the figure, in the study's directory.
+pub const SIZE_EFFECT_FILE: &str = "size_effect.png";
+
+/// Points of the fitted curve.
+const CURVE: usize = 200;
+
+/// Draws the figure of `summary` into `path`.
+///
+/// # Errors
+/// [`PlotError::Empty`] when no depth has a finished seed, [`PlotError::Draw`] when the
+/// PNG cannot be written.
+pub fn size_effect_plot(summary: &SizeEffectSummary, path: &Path) -> Result<(), PlotError> {
+    ensure_font()?;
+    let err = draw_err(path);
+    let seeds: Vec<(f64, f64)> = summary
+        .rows
+        .iter()
+        .flat_map(|r| r.nominal_strength.iter().map(|&s| (r.depth, s)))
+        .filter(|&(d, s)| d > 0.0 && s > 0.0 && s.is_finite())
+        .collect();
+    if seeds.is_empty() {
+        return Err(PlotError::Empty {
+            path: path.to_owned(),
+            reason: "the study has no finished seed".into(),
+        });
+    }
+    let xr = axis_range(seeds.iter().map(|p| p.0), true);
+    let (d_lo, d_hi) = (xr.start, xr.end);
+    let fit_values = summary
+        .fit
+        .iter()
+        .flat_map(|f| [f.nominal_strength(d_lo), f.nominal_strength(d_hi)]);
+    let yr = axis_range(seeds.iter().map(|p| p.1).chain(fit_values), true);
+    let title = match &summary.fit {
+        Some(f) => format!(
+            "{}: size effect, B·f_t = {:.4e}, D₀ = {:.3} (r² = {:.3})",
+            summary.problem, f.strength, f.d0, f.r2
+        ),
+        None => format!("{}: size effect (no fit of Bažant's law)", summary.problem),
+    };
+    let root = BitMapBackend::new(path, PLOT_SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(90)
+        .build_cartesian_2d(xr.clone().log_scale(), yr.clone().log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("depth D (lattice spacings)")
+        .y_desc("nominal strength σ_N = P_max / (b D)")
+        .x_labels(12)
+        .y_labels(12)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.1e}"))
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let blue = RGBColor(31, 119, 180);
+    chart
+        .draw_series(
+            seeds
+                .iter()
+                .map(|&p| Circle::new(p, 3, blue.mix(0.6).filled())),
+        )
+        .map_err(|e| err(&e))?
+        .label("seeds")
+        .legend(move |(x, y)| Circle::new((x + 12, y), 3, blue.filled()));
+    let black = BLACK.stroke_width(2);
+    for row in &summary.rows {
+        if let (Some(m), Some(s)) = (row.stats.mean, row.stats.std) {
+            let (lo, hi) = ((m - s).max(yr.start), m + s);
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(row.depth, lo), (row.depth, hi)],
+                    black,
+                )))
+                .map_err(|e| err(&e))?;
+        }
+    }
+    let means = summary
+        .rows
+        .iter()
+        .filter_map(|r| r.stats.mean.map(|m| (r.depth, m)));
+    chart
+        .draw_series(
+            means.map(|p| EmptyElement::at(p) + Rectangle::new([(-5, -5), (5, 5)], BLACK.filled())),
+        )
+        .map_err(|e| err(&e))?
+        .label("mean ± standard deviation")
+        .legend(move |(x, y)| Rectangle::new([(x + 7, y - 5), (x + 17, y + 5)], BLACK.filled()));
+    if let Some(fit) = summary.fit {
+        let grid = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
+            (0..=CURVE)
+                .map(|k| {
+                    let d = d_lo * (d_hi / d_lo).powf(k as f64 / CURVE as f64);
+                    (d, f(d))
+                })
+                .filter(|&(_, s)| s >= yr.start && s <= yr.end)
+                .collect()
+        };
+        let red = RGBColor(214, 39, 40).stroke_width(3);
+        chart
+            .draw_series(LineSeries::new(grid(&|d| fit.nominal_strength(d)), red))
+            .map_err(|e| err(&e))?
+            .label("Bažant: σ_N = B f_t / √(1 + D/D₀)")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red));
+        let grey = RGBColor(110, 110, 110).stroke_width(2);
+        for (name, f) in [
+            (
+                "strength theory, LEFM (slope −1/2)",
+                Box::new(move |_: f64| fit.strength) as Box<dyn Fn(f64) -> f64>,
+            ),
+            (
+                "",
+                Box::new(move |d: f64| fit.strength * (fit.d0 / d).sqrt()),
+            ),
+        ] {
+            let drawn = chart
+                .draw_series(DashedLineSeries::new(grid(&*f), 8, 5, grey))
+                .map_err(|e| err(&e))?;
+            if !name.is_empty() {
+                drawn.label(name).legend(move |(x, y)| {
+                    DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, grey)
+                });
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
