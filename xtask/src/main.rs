@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! cargo xtask deps                 install the system libraries a fresh machine lacks (HDF5, OpenMPI)
-//! cargo xtask test                 deps, then the whole test suite (what CI runs)
+//! cargo xtask test                 deps, then the whole test suite (what CI runs), the
+//!                                  Python package's pytest suite included
 //! cargo xtask bench-p0 [options]   run P0 with the paper's solvers side by side (to failure)
 //! cargo xtask bench-pa [options]   the same for PA (the paper's 250 systems unless --full)
 //! cargo xtask bench-pb [options]   the same for PB (first 100 systems unless --full)
@@ -31,6 +32,7 @@ mod bench;
 mod json;
 mod paper;
 mod pieces;
+mod python;
 #[cfg(test)]
 mod repo_checks;
 mod reproduce;
@@ -87,9 +89,9 @@ fn cargo() -> Command {
     c
 }
 
-/// Installs the HDF5 development files (found by pkg-config) when missing.
 /// Installs what a fresh machine lacks: HDF5 (results), OpenMPI and libclang (the `mpi`
-/// feature's transport and its bindings).
+/// feature's transport and its bindings), and Python's `venv` where `python3` lacks it
+/// (the Python package's tests, [`python`]).
 fn ensure_deps() -> Result<(), String> {
     let have_pkg = |pkg: &str| {
         Command::new("pkg-config")
@@ -116,6 +118,7 @@ fn ensure_deps() -> Result<(), String> {
             "pkg-config",
         ]);
     }
+    packages.extend(python::missing_packages());
     if packages.is_empty() {
         return Ok(());
     }
@@ -179,7 +182,8 @@ fn run_tests(extra: &[String]) -> Result<(), String> {
     if !status.success() {
         return Err("MPI tests failed".into());
     }
-    Ok(())
+    // The Python package (python/, its own cargo workspace).
+    python::test()
 }
 
 /// Builds `crack` in release mode; returns the path of the binary.

@@ -265,10 +265,11 @@ fn skip_item(toks: &[(Tok, usize)], mut from: usize, test_modules: &mut Vec<Stri
     end + 1
 }
 
-/// The Rust files of the workspace's crates and of xtask that hold non-test code.
+/// The Rust files of the workspace's crates, of xtask and of the Python package's crate
+/// (`python/`, a workspace of its own) that hold non-test code.
 fn source_files() -> Vec<PathBuf> {
     let root = root();
-    let mut dirs = vec![root.join("xtask/src")];
+    let mut dirs = vec![root.join("xtask/src"), root.join("python/src")];
     if let Ok(crates) = std::fs::read_dir(root.join("crates")) {
         let mut crates: Vec<PathBuf> = crates.flatten().map(|e| e.path().join("src")).collect();
         crates.sort();
