@@ -65,9 +65,11 @@ pub fn csr_from_arrays(
         .map_err(|e| PyValueError::new_err(format!("invalid matrix {name}: {e}")))?;
     if let Some(index) = k.first_non_finite() {
         let e = SolveError::NonFinite { what: "K", index };
-        return Err(PyValueError::new_err(
-            e.to_string().replacen(" K ", &format!(" {name} "), 1),
-        ));
+        return Err(PyValueError::new_err(e.to_string().replacen(
+            " K ",
+            &format!(" {name} "),
+            1,
+        )));
     }
     if !k.is_symmetric(SYMMETRY_TOL) {
         return Err(PyValueError::new_err(format!(

@@ -91,7 +91,9 @@ struct Solver {
 
 impl Solver {
     fn solver(&mut self) -> &mut krylov_recycle::SequenceSolver {
-        self.solver.get_mut().unwrap_or_else(PoisonError::into_inner)
+        self.solver
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner)
     }
 }
 
@@ -207,7 +209,10 @@ impl Solver {
             .map_err(|e| PyValueError::new_err(format!("f: {e}")))?;
         let mut u = vec![0.0; self.k.nrows];
         let change = self.change.take();
-        let solver = self.solver.get_mut().unwrap_or_else(PoisonError::into_inner);
+        let solver = self
+            .solver
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner);
         let k = &self.k;
         let t = Instant::now();
         let res = py.detach(|| solver.solve(k, f, change.as_deref(), &mut u));

@@ -4,6 +4,7 @@
 //! cargo xtask deps                 install the system libraries a fresh machine lacks (HDF5, OpenMPI)
 //! cargo xtask test                 deps, then the whole test suite (what CI runs), the
 //!                                  Python package's pytest suite included
+//! cargo xtask test-python          only the Python package's tests (python/, see `python`)
 //! cargo xtask bench-p0 [options]   run P0 with the paper's solvers side by side (to failure)
 //! cargo xtask bench-pa [options]   the same for PA (the paper's 250 systems unless --full)
 //! cargo xtask bench-pb [options]   the same for PB (first 100 systems unless --full)
@@ -43,13 +44,14 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("deps") => ensure_deps(),
         Some("test") => ensure_deps().and_then(|()| run_tests(&args[1..])),
+        Some("test-python") => python::test(),
         Some(task @ ("bench-p0" | "bench-pa" | "bench-pb")) => {
             ensure_deps().and_then(|()| bench::bench(&task[6..], &args[1..]))
         }
         Some("reproduce") => ensure_deps().and_then(|()| reproduce::reproduce(&args[1..])),
         _ => {
             eprintln!(
-                "usage: cargo xtask <deps | test | bench-p0 | bench-pa | bench-pb | reproduce> [options]\n\
+                "usage: cargo xtask <deps | test | test-python | bench-p0 | bench-pa | bench-pb | reproduce> [options]\n\
                  bench options: --solvers a,b,c  --max-steps N  --full  --seed S  --cells nx,ny[,nz]\n\
                  \u{20}              --threads N  --xi X  --delta D"
             );

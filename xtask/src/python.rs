@@ -63,14 +63,15 @@ pub(crate) fn test() -> Result<(), String> {
     let python = venv.join("bin/python");
     if !python_runs(&python, "import pip") {
         run(
-            Command::new("python3").args(["-m", "venv", "--clear"]).arg(&venv),
+            Command::new("python3")
+                .args(["-m", "venv", "--clear"])
+                .arg(&venv),
             "python3 -m venv target/python-venv",
         )?;
     }
     // pip rebuilds and reinstalls a package given as a folder on every install.
     run(
-        Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", "./python", "pytest"]),
+        Command::new(&python).args(["-m", "pip", "install", "--quiet", "./python", "pytest"]),
         "pip install ./python pytest",
     )?;
     run(
