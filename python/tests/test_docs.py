@@ -1,8 +1,9 @@
-"""The example of docs/python.md runs and prints what the page shows: each ```python cell
-is executed in one namespace and its output compared with the ```text cell after it.
-Table columns named after scipy may differ by 2 % (its CG's dot products depend on the
-BLAS build), the solution-difference column only has to stay below 1e-8; everything else
-must match exactly."""
+"""The examples of the docs run and print what they show.
+
+docs/python.md: each ```python cell is executed in one namespace and its output compared
+with the ```text cell after it. Table columns named after scipy may differ by 2 % (its
+CG's dot products depend on the BLAS build), the solution-difference column only has to
+stay below 1e-8; everything else must match exactly. The package docstring: doctest."""
 
 import contextlib
 import io
@@ -52,3 +53,12 @@ def test_the_example_prints_what_the_page_shows():
         with contextlib.redirect_stdout(out):
             exec(compile(code, str(DOC), "exec"), namespace)
         compare(out.getvalue(), shown)
+
+
+def test_the_package_docstring_example():
+    import doctest
+
+    import krylov_recycle
+
+    result = doctest.testmod(krylov_recycle)
+    assert result.attempted > 0 and result.failed == 0, result
