@@ -31,7 +31,7 @@ def _csr_arrays(name, m):
         raise TypeError(f"{name} must be a scipy.sparse matrix or array, got {type(m).__name__}")
     if m.ndim != 2:
         raise ValueError(f"{name} must be 2-D, got shape {m.shape}")
-    if np.iscomplexobj(m.data):
+    if np.issubdtype(m.dtype, np.complexfloating):
         raise ValueError(f"{name} must be real, got dtype {m.dtype}")
     csr = m.tocsr()
     if csr.dtype != np.float64:

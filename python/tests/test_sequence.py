@@ -157,9 +157,11 @@ def test_non_square_matrix():
         SequenceSolver(sp.csr_array(np.ones((3, 4))))
 
 
-def test_not_sparse():
+def test_not_sparse_or_not_real():
     with pytest.raises(TypeError, match="scipy.sparse"):
         SequenceSolver(np.eye(3))
+    with pytest.raises(ValueError, match="must be real"):
+        SequenceSolver(sp.lil_array(np.eye(3) * (1 + 1j)))
 
 
 def test_non_symmetric_matrix():

@@ -49,9 +49,15 @@ fn run(cmd: &mut Command, what: &str) -> Result<(), String> {
     }
 }
 
-/// Builds and installs the package in `target/python-venv` and runs its tests; skips
-/// (with a message) where `python3` or its `venv` module is missing.
+/// Checks the formatting of the package's crate, builds and installs the package in
+/// `target/python-venv` and runs its tests; skips the last two (with a message) where
+/// `python3` or its `venv` module is missing.
 pub(crate) fn test() -> Result<(), String> {
+    // `cargo fmt --all` of the root workspace does not reach this crate.
+    run(
+        crate::cargo().args(["fmt", "--check", "--manifest-path", "python/Cargo.toml"]),
+        "cargo fmt --check --manifest-path python/Cargo.toml",
+    )?;
     if !has_venv() {
         eprintln!(
             "xtask: skipping the Python package's tests: no `python3` with `venv` \
