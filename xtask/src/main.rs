@@ -2,7 +2,9 @@
 //!
 //! ```text
 //! cargo xtask deps                 install the system libraries a fresh machine lacks (HDF5, OpenMPI)
-//! cargo xtask test                 deps, then the whole test suite (what CI runs)
+//! cargo xtask test                 deps, then the whole test suite (what CI runs), the
+//!                                  Python package's pytest suite included
+//! cargo xtask test-python          only the Python package's tests (python/, see `python`)
 //! cargo xtask bench-p0 [options]   run P0 with the paper's solvers side by side (to failure)
 //! cargo xtask bench-pa [options]   the same for PA (the paper's 250 systems unless --full)
 //! cargo xtask bench-pb [options]   the same for PB (first 100 systems unless --full)
@@ -33,6 +35,7 @@ mod bench;
 mod json;
 mod paper;
 mod pieces;
+mod python;
 #[cfg(test)]
 mod repo_checks;
 mod reproduce;
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("deps") => ensure_deps(),
         Some("test") => ensure_deps().and_then(|()| run_tests(&args[1..])),
+        Some("test-python") => python::test(),
         Some(task @ ("bench-p0" | "bench-pa" | "bench-pb")) => {
             ensure_deps().and_then(|()| bench::bench(&task[6..], &args[1..]))
         }
@@ -51,7 +55,8 @@ fn main() -> ExitCode {
         Some("size-effect") => ensure_deps().and_then(|()| size_effect::size_effect(&args[1..])),
         _ => {
             eprintln!(
-                "usage: cargo xtask <deps | test | bench-p0 | bench-pa | bench-pb | reproduce | size-effect> [options]\n\
+                "usage: cargo xtask <deps | test | test-python | bench-p0 | bench-pa | bench-pb | reproduce |\n\
+                 \u{20}                  size-effect> [options]\n\
                  bench options: --solvers a,b,c  --max-steps N  --full  --seed S  --cells nx,ny[,nz]\n\
                  \u{20}              --threads N  --xi X  --delta D"
             );
@@ -91,9 +96,9 @@ fn cargo() -> Command {
     c
 }
 
-/// Installs the HDF5 development files (found by pkg-config) when missing.
 /// Installs what a fresh machine lacks: HDF5 (results), OpenMPI and libclang (the `mpi`
-/// feature's transport and its bindings).
+/// feature's transport and its bindings), and Python's `venv` where `python3` lacks it
+/// (the Python package's tests, [`python`]).
 fn ensure_deps() -> Result<(), String> {
     let have_pkg = |pkg: &str| {
         Command::new("pkg-config")
@@ -120,6 +125,7 @@ fn ensure_deps() -> Result<(), String> {
             "pkg-config",
         ]);
     }
+    packages.extend(python::missing_packages());
     if packages.is_empty() {
         return Ok(());
     }
@@ -183,7 +189,8 @@ fn run_tests(extra: &[String]) -> Result<(), String> {
     if !status.success() {
         return Err("MPI tests failed".into());
     }
-    Ok(())
+    // The Python package (python/, its own cargo workspace).
+    python::test()
 }
 
 /// Builds `crack` in release mode; returns the path of the binary.
