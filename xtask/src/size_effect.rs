@@ -9,7 +9,6 @@
 //! `docs/figures/size_effect_quick.png`, leaving the document alone. The study's
 //! directory keeps every seed's result file, so a stopped study continues when run again.
 
-use std::path::Path;
 use std::time::Instant;
 
 use crate::reproduce::command_line;
@@ -32,10 +31,9 @@ const FULL: Study = Study {
     figure: "size_effect.png",
 };
 
-/// Four depths over a factor 8 (12 to 96 cells; at 12 the platens, 0.3 D wide, still hold
-/// a few particles each), 8 seeds each: a few minutes.
+/// Four depths over a factor 8 (8 to 64 cells), 8 seeds each: a minute or two.
 const QUICK: Study = Study {
-    depths: "12,24,48,96",
+    depths: "8,16,32,64",
     seeds: "1..=8",
     dir: "results/size-effect-quick",
     figure: "size_effect_quick.png",
@@ -125,33 +123,36 @@ pub(crate) fn size_effect(args: &[String]) -> Result<(), String> {
         return Ok(());
     }
     let doc = root().join("docs/size-effect.md");
-    let text = document(&report, &command_line(&crack_args), minutes);
+    let text = document(&report, &command_line(&crack_args));
     std::fs::write(&doc, text).map_err(|e| format!("{}: {e}", doc.display()))?;
     eprintln!("xtask: wrote {} in {minutes:.1} min", doc.display());
     Ok(())
 }
 
 /// `docs/size-effect.md`: what the study is, its commands, the figure and `report`.
-fn document(report: &str, command: &str, minutes: f64) -> String {
+fn document(report: &str, command: &str) -> String {
     format!(
         "# The size effect\n\n\
          Geometrically similar notched beams in three-point bending ({config}: length 4 D, \
-         span 3.5 D, a notch 0.3 D deep at mid-span, platens 0.3 D wide) of four depths D \
-         over a factor 8, sixteen lattice seeds each. The lattice spacing h, the material's \
+         span 3.5 D on point supports, a point load at mid-span, a notch 0.3 D deep) of \
+         four depths D over a factor 8, sixteen lattice seeds each. The lattice spacing h, the material's \
          length scale, is the same at every size, so the larger beams hold more particles \
          across their depth; the bond strengths are scattered by ±20 % (uniform) and only \
-         tensile axial strain breaks a bond (`breaking = \"tension\"`). The nominal \
+         tensile axial strain breaks a bond (`breaking = \"tension\"`). A run ends when \
+         the force falls below 10 % of its peak or the crack cuts the load from the \
+         supports. The nominal \
          strength of a seed is σ_N = P_max / (b D), P_max its peak force and b the \
          thickness.\n\n\
          Bažant's size-effect law σ_N = B f_t / √(1 + D/D₀) (Bažant 1984; Bažant & \
          Planas 1998, §1.4) goes from strength theory (σ_N constant, D ≪ D₀) to linear \
          elastic fracture mechanics (σ_N ∝ D^(−1/2), D ≫ D₀); it is fitted by the linear \
          regression of 1/σ_N² on D over every seed.\n\n\
-         Made by `cargo xtask size-effect` ({minutes:.0} min on two cores), which runs\n\n\
+         Made by `cargo xtask size-effect`, which runs\n\n\
          ```sh\n{command}\n```\n\n\
          (`cargo xtask size-effect --quick`: depths {qd}, seeds {qs}, into {qdir}). The \
          study's directory keeps every seed's result file: run again, it skips the \
-         finished seeds.\n\n\
+         finished seeds. The last column of the table is the wall time of a depth's runs \
+         summed (one thread each, two at once, on two cores shared with other work).\n\n\
          ![σ_N against D](figures/{fig})\n\n\
          {report}",
         config = format_args!("[`{CONFIG}`](../{CONFIG})"),
@@ -164,6 +165,8 @@ fn document(report: &str, command: &str, minutes: f64) -> String {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use super::*;
 
     #[test]

@@ -62,7 +62,8 @@ pub struct DepthRow {
     pub stats: Stats,
     /// The seeds that did not finish.
     pub failed: Vec<SeedFailure>,
-    /// Wall time of the depth's ensemble.
+    /// The wall times of its seeds' runs, summed (a skipped seed keeps the time of the
+    /// run that finished it).
     pub wall_s: f64,
 }
 
@@ -243,8 +244,8 @@ pub fn run(
             seeds: summary.rows.iter().map(|r| r.seed).collect(),
             stats: Stats::of(&nominal),
             nominal_strength: nominal,
+            wall_s: summary.rows.iter().map(|r| r.wall_s).sum(),
             failed: summary.failed,
-            wall_s: summary.wall_s,
         });
     }
     let points: Vec<(f64, f64)> = rows
@@ -275,7 +276,7 @@ impl SizeEffectSummary {
     /// fitted law, and the fit's parameters (`DIR/size-effect.md`).
     pub fn markdown(&self) -> String {
         let mut md = String::from(
-            "| D | cells | seeds | mean σ_N | std | CoV | min | max | Bažant's law | wall (s) |\n\
+            "| D | cells | seeds | mean σ_N | std | CoV | min | max | Bažant's law | runs (s) |\n\
              |---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         );
         let num = |v: Option<f64>| v.map_or("–".to_owned(), |v| format!("{v:.4e}"));
@@ -320,6 +321,19 @@ impl SizeEffectSummary {
                      with the depth, or fall faster than D^(−1/2)).\n"
                 );
             }
+        }
+        let ends = (self.rows.first(), self.rows.last());
+        if let (Some(a), Some(b)) = ends
+            && let (Some(ma), Some(mb)) = (a.stats.mean, b.stats.mean)
+            && b.depth > a.depth
+        {
+            md += &format!(
+                "\nThe log–log slope of the mean σ_N from D = {} to D = {} is {:.3} (strength \
+                 theory: 0; LEFM: −0.5).\n",
+                a.depth,
+                b.depth,
+                (mb / ma).ln() / (b.depth / a.depth).ln()
+            );
         }
         if failed > 0 {
             md += &format!("\n{failed} seeds did not finish (see size-effect.json).\n");

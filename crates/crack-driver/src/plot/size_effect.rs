@@ -18,6 +18,19 @@ pub const SIZE_EFFECT_FILE: &str = "size_effect.png";
 /// Points of the fitted curve.
 const CURVE: usize = 200;
 
+/// The values m·10^k (m = 1, 1.5, 2, 3, 4, 5, 6, 8) inside `range`, the ticks of a log
+/// axis spanning less than a decade or two.
+fn round_ticks(range: &std::ops::Range<f64>) -> Vec<f64> {
+    let (lo, hi) = (
+        range.start.log10().floor() as i32,
+        range.end.log10().ceil() as i32,
+    );
+    (lo..=hi)
+        .flat_map(|k| [1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0].map(|m| m * 10f64.powi(k)))
+        .filter(|v| range.contains(v))
+        .collect()
+}
+
 /// Draws the figure of `summary` into `path`.
 ///
 /// # Errors
@@ -59,16 +72,19 @@ pub fn size_effect_plot(summary: &SizeEffectSummary, path: &Path) -> Result<(), 
         .margin(20)
         .x_label_area_size(55)
         .y_label_area_size(90)
-        .build_cartesian_2d(xr.clone().log_scale(), yr.clone().log_scale())
+        .build_cartesian_2d(
+            xr.clone()
+                .log_scale()
+                .with_key_points(summary.rows.iter().map(|r| r.depth).collect()),
+            yr.clone().log_scale().with_key_points(round_ticks(&yr)),
+        )
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()
         .x_desc("depth D (lattice spacings)")
         .y_desc("nominal strength σ_N = P_max / (b D)")
-        .x_labels(12)
-        .y_labels(12)
         .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.1e}"))
+        .y_label_formatter(&|v| format!("{v:.2e}"))
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
