@@ -259,6 +259,11 @@ struct SolveArgs {
     /// Ritz selection threshold delta.
     #[arg(long)]
     delta: Option<f64>,
+    /// Which converged Ritz vectors SRKS keeps: converged (all of them, the paper's
+    /// Algorithm 3) or paying (those at the ends of the spectrum whose deflation pays for
+    /// the projector's cost).
+    #[arg(long, default_value = "converged")]
+    ritz: String,
     /// Relative tolerance of the iterative solvers.
     #[arg(long)]
     tol: Option<f64>,
@@ -622,9 +627,16 @@ fn solve_options(args: &SolveArgs, ranks: usize, out: PathBuf) -> anyhow::Result
             args.ordering
         )
     })?;
+    let ritz_choice = krylov_recycle::RitzChoice::parse(&args.ritz).with_context(|| {
+        format!(
+            "unknown --ritz `{}` (expected converged or paying)",
+            args.ritz
+        )
+    })?;
     Ok(RunOptions {
         solver,
         parts,
+        ritz_choice,
         xi: args.xi,
         delta: args.delta,
         tol: args.tol,

@@ -41,7 +41,7 @@ use std::str::FromStr;
 use std::time::Instant;
 
 use krylov_recycle::dd::{Exchange, SingleProcess};
-use krylov_recycle::{CsrMatrix, FillOrdering, Params, Strategy};
+use krylov_recycle::{CsrMatrix, FillOrdering, Params, RitzChoice, Strategy};
 use serde::Serialize;
 
 use crate::config::{Algorithm, RunConfig};
@@ -130,6 +130,8 @@ pub struct RunOptions {
     pub ordering: FillOrdering,
     /// Parts of the decomposition (`dd`).
     pub parts: usize,
+    /// Which converged Ritz vectors SRKS keeps.
+    pub ritz_choice: RitzChoice,
 }
 
 impl RunOptions {
@@ -152,6 +154,7 @@ impl RunOptions {
             certify_load_tol: crate::certify::DEFAULT_LOAD_TOLERANCE,
             ordering: FillOrdering::Auto,
             parts: 2,
+            ritz_choice: RitzChoice::Converged,
         }
     }
 
@@ -160,6 +163,7 @@ impl RunOptions {
             strategy: self.solver.strategy,
             threads: self.threads.max(1),
             ordering: self.ordering,
+            ritz_choice: self.ritz_choice,
             ..Params::default()
         };
         p.xi = self.xi.unwrap_or(DEFAULT_XI);

@@ -8,7 +8,7 @@ use std::process::Command;
 use crack_driver::config::{Algorithm, RunConfig};
 use crack_driver::results::{StepRecord, read_results};
 use crack_driver::run::{RunOptions, RunStatus, SolverChoice, run};
-use krylov_recycle::FillOrdering;
+use krylov_recycle::{FillOrdering, RitzChoice};
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("crack-driver-tests-{}", std::process::id()));
@@ -434,6 +434,61 @@ fn srks_with_a_weak_preconditioner_follows_direct() {
         let (_, _, steps, _) = read_results(&out).unwrap();
         assert_eq!(bonds(&steps), bonds(&ref_steps), "{solver}");
     }
+}
+
+/// Keeping only the Ritz vectors that pay for themselves (`--ritz paying`) keeps fewer of
+/// them than all converged ones, follows `direct`, and a resumed run keeps the choice:
+/// it ends as the whole run does.
+#[test]
+fn srks_keeping_paying_ritz_vectors_follows_direct() {
+    let config = small_p0(24, 30);
+    let reference = tmp("paying-direct.h5");
+    run_with(&config, "direct", &reference);
+    let (_, _, ref_steps, _) = read_results(&reference).unwrap();
+    let solve = |choice: RitzChoice, name: &str, max_steps: Option<usize>| {
+        let out = tmp(&format!("ritz-{name}.h5"));
+        let mut options = RunOptions::new("srks-explicit".parse().unwrap(), out.clone());
+        // A weak preconditioner: a long first solve, many converged Ritz values.
+        options.xi = Some(1e-1);
+        options.ritz_choice = choice;
+        let mut short = config.clone();
+        if let Some(m) = max_steps {
+            short.loading.max_steps = m;
+        }
+        (run(&short, &options).unwrap(), out, options)
+    };
+    let (all, _, _) = solve(RitzChoice::Converged, "converged", None);
+    let (paying, out, _) = solve(RitzChoice::Paying, "paying", None);
+    assert!(
+        paying.ritz_vectors > 0 && paying.ritz_vectors < all.ritz_vectors,
+        "paying {} vectors, converged {}",
+        paying.ritz_vectors,
+        all.ritz_vectors
+    );
+    assert!(paying.max_rel_residual <= 1e-8, "{paying:?}");
+    let (meta, _, steps, _) = read_results(&out).unwrap();
+    assert!(
+        meta.extra.contains(&("ritz".into(), "paying".into())),
+        "{meta:?}"
+    );
+    assert_eq!(bonds(&steps), bonds(&ref_steps));
+    for (a, b) in steps.iter().zip(&ref_steps) {
+        assert!((a.force - b.force).abs() <= 1e-6 * b.force.abs());
+    }
+
+    // Stopped after 12 systems and resumed (with the default choice in the options: the
+    // file's choice wins), the run ends with the whole run's iterations, one for one.
+    let (_, cut, mut options) = solve(RitzChoice::Paying, "paying-cut", Some(12));
+    options.ritz_choice = RitzChoice::Converged;
+    options.resume = true;
+    options.max_steps_override = Some(config.loading.max_steps);
+    run(&config, &options).unwrap();
+    let (_, _, resumed, _) = read_results(&cut).unwrap();
+    assert_eq!(bonds(&resumed), bonds(&steps));
+    let later = |s: &[StepRecord]| s[13..].iter().map(|x| x.iterations).collect::<Vec<_>>();
+    let whole = later(&steps);
+    let got = later(&resumed);
+    assert_eq!(got, whole, "iterations after the resume");
 }
 
 /// Certified early stopping saves iterations and keeps the crack path of `direct`.

@@ -298,6 +298,37 @@ pub enum StopRule {
     RelativeToRhs,
 }
 
+/// Which of the converged Ritz vectors of the first system SRKS keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RitzChoice {
+    /// Every Ritz vector whose value has converged to `δ` (Algorithm 3 as the paper
+    /// writes it); with `max_recycled`, the best converged.
+    #[default]
+    Converged,
+    /// Of the converged ones, those at the two ends of the spectrum whose deflation pays
+    /// for the projector's cost by the CG bound ([`crate::ritz::keep_paying`]); with
+    /// `max_recycled`, at most that many.
+    Paying,
+}
+
+impl RitzChoice {
+    /// Every choice, in the order of [`RitzChoice::name`]'s list.
+    pub const ALL: [RitzChoice; 2] = [RitzChoice::Converged, RitzChoice::Paying];
+
+    /// The name used on command lines and in result files: `converged` or `paying`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RitzChoice::Converged => "converged",
+            RitzChoice::Paying => "paying",
+        }
+    }
+
+    /// The choice of a [`RitzChoice::name`], `None` for any other string.
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
 /// Solver parameters. Every field is public; start from [`Params::default`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
@@ -336,9 +367,13 @@ pub struct Params {
     /// updates are exact up to rounding, see [`crate::srks`]).
     pub srks_refresh_every: Option<usize>,
     /// Upper bound on the recycled space: for SRKS the best-converged Ritz vectors are
-    /// kept, for GIRKS the first directions of the first system. Default `None`
-    /// (unbounded: GIRKS then stores every direction of the first solve, 2·r₁·n floats).
+    /// kept (see `ritz_choice`), for GIRKS the first directions of the first system.
+    /// Default `None` (unbounded: GIRKS then stores every direction of the first solve,
+    /// 2·r₁·n floats).
     pub max_recycled: Option<usize>,
+    /// Which converged Ritz vectors SRKS and SRKS-explicit keep. Default
+    /// [`RitzChoice::Converged`].
+    pub ritz_choice: RitzChoice,
     /// [`Strategy::SrksAdaptive`] rules. Default [`AdaptiveParams::default`].
     pub adaptive: AdaptiveParams,
     /// [`Strategy::Auto`] cost model. Default [`AutoParams::default`].
@@ -373,6 +408,7 @@ impl Default for Params {
             threads: 1,
             srks_refresh_every: None,
             max_recycled: None,
+            ritz_choice: RitzChoice::Converged,
             adaptive: AdaptiveParams::default(),
             auto: AutoParams::default(),
             ordering: FillOrdering::Auto,

@@ -50,9 +50,9 @@ use std::time::Instant;
 use crate::error::SolveError;
 use crate::kernels::Exec;
 use crate::op::LinOp;
-use crate::params::SolveInfo;
+use crate::params::{RitzChoice, SolveInfo};
 use crate::pcg::{Hooks, Lanczos, ZCorrection, residual};
-use crate::ritz::{RitzSelection, select_ritz};
+use crate::ritz::{RitzSelection, keep_paying, select_ritz, vector_cost};
 use crate::strategy::{Context, Recycled, SequenceStrategy, System};
 use cholesky_updown::SymBlock;
 
@@ -448,8 +448,8 @@ impl SrksStrategy {
 
     /// Algorithm 3: a PCG run recording its Lanczos vectors (up to
     /// `Params::lanczos_memory_mib`), whose converged Ritz vectors (threshold
-    /// `Params::delta`, at most `Params::max_recycled`) become the projector; their
-    /// smallest Ritz value estimates `λ_min(M⁻¹K)`.
+    /// `Params::delta`, chosen by `Params::ritz_choice`, at most `Params::max_recycled`)
+    /// become the projector; the smallest Ritz value estimates `λ_min(M⁻¹K)`.
     pub fn first_system(
         &mut self,
         cx: &mut Context<'_>,
@@ -473,7 +473,17 @@ impl SrksStrategy {
             // Ritz pairs of the recorded steps only (all of them unless the memory cap
             // stopped the recording).
             let steps = lz.recorded().min(lz.alpha.len());
-            let sel = select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, p.max_recycled);
+            let sel = match p.ritz_choice {
+                RitzChoice::Converged => {
+                    select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, p.max_recycled)
+                }
+                RitzChoice::Paying => {
+                    let nnz_l = cx.precond.map_or(0, |m| m.nnz());
+                    let cost = vector_cost(n, sys.k.nnz(), nnz_l);
+                    let all = select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, None);
+                    keep_paying(&all, cost, p.max_recycled)
+                }
+            };
             let mut proj = Projector::from_ritz(lz, &sel);
             if self.explicit {
                 proj.recompute(cx.exec, sys.k);

@@ -46,8 +46,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use krylov_recycle::dd::{DdError, DdSolver, Decomposition};
 use krylov_recycle::mtx::{self, Format, MtxError, MtxErrorKind, Symmetry};
 use krylov_recycle::{
-    CsrMatrix, FillOrdering, ParamError, Params, SequenceSolver, SolveError, SolveInfo, StopRule,
-    Strategy, SymBlock,
+    CsrMatrix, FillOrdering, ParamError, Params, RitzChoice, SequenceSolver, SolveError, SolveInfo,
+    StopRule, Strategy, SymBlock,
 };
 
 const AFTER_HELP: &str = "\
@@ -106,6 +106,10 @@ struct SolveArgs {
     /// Upper bound on the recycled space (SRKS Ritz vectors, GIRKS directions).
     #[arg(long)]
     max_recycled: Option<usize>,
+    /// Which converged Ritz vectors SRKS keeps: all of them (the paper), or those at the
+    /// ends of the spectrum that pay for the projector's cost.
+    #[arg(long, value_enum, default_value_t = RitzArg::Converged)]
+    ritz: RitzArg,
     /// srks-explicit: recompute CᵀK and CᵀKC from K every this many systems.
     #[arg(long)]
     srks_refresh_every: Option<usize>,
@@ -152,6 +156,14 @@ fn parse_strategy(name: &str) -> Result<Strategy, String> {
             names.join(", ")
         )
     })
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RitzArg {
+    /// Every converged Ritz vector (Algorithm 3).
+    Converged,
+    /// The converged ones whose deflation pays for its cost (krylov_recycle::ritz::keep_paying).
+    Paying,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -457,6 +469,10 @@ fn params(a: &SolveArgs, strategy: Strategy) -> Result<Params, CliError> {
         threads: a.threads,
         srks_refresh_every: a.srks_refresh_every,
         max_recycled: a.max_recycled,
+        ritz_choice: match a.ritz {
+            RitzArg::Converged => RitzChoice::Converged,
+            RitzArg::Paying => RitzChoice::Paying,
+        },
         ordering: a.ordering,
         ..defaults
     };

@@ -84,6 +84,7 @@ pub(super) fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
             ("tol".into(), params.tol.to_string()),
             ("threads".into(), params.threads.to_string()),
             ("ordering".into(), params.ordering.name().into()),
+            ("ritz".into(), params.ritz_choice.name().into()),
             ("certify".into(), options.certify.to_string()),
             (
                 "certify_load_tol".into(),

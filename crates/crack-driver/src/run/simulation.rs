@@ -21,7 +21,9 @@ use std::rc::Rc;
 
 use indicatif::ProgressBar;
 use krylov_recycle::dd::Exchange;
-use krylov_recycle::{Certificate, FillOrdering, Params, SolveInfo, Strategy, auto::Decision};
+use krylov_recycle::{
+    Certificate, FillOrdering, Params, RitzChoice, SolveInfo, Strategy, auto::Decision,
+};
 
 use super::engine::{DecomposedSetup, Engine};
 use super::output::{
@@ -192,6 +194,9 @@ impl Setup {
         }
         if let Some(o) = extra("ordering").and_then(|o| FillOrdering::parse(o)) {
             params.ordering = o;
+        }
+        if let Some(r) = extra("ritz").and_then(|r| RitzChoice::parse(r)) {
+            params.ritz_choice = r;
         }
         Ok(Start::Ready(Box::new(Self {
             config,
