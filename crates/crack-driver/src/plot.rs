@@ -35,6 +35,8 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::chart::{ChartContext, MeshStyle};
+use plotters::coord::CoordTranslate;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
@@ -116,6 +118,41 @@ fn draw_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
         path: path.to_owned(),
         reason: e.to_string(),
     }
+}
+
+/// The text and grid styles of every figure's axes.
+fn house_style<'m, 'a, 'b, X, Y, DB>(
+    mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>,
+) -> &'m mut MeshStyle<'a, 'b, X, Y, DB>
+where
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    DB: DrawingBackend,
+{
+    mesh.label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+}
+
+/// Draws the legend of `chart`'s labelled series in a framed box at `position`.
+fn draw_legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    err: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(|e| err(&e))
 }
 
 /// Draws force against imposed displacement, one curve per `(name, points)` with a legend
@@ -336,18 +373,16 @@ where
         .y_label_area_size(80)
         .build_cartesian_2d(x, y)
         .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(labels.x_label)
-        .y_desc(labels.y_label)
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
-        .draw()
-        .map_err(|e| err(&e))?;
+    house_style(
+        chart
+            .configure_mesh()
+            .x_desc(labels.x_label)
+            .y_desc(labels.y_label)
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v)),
+    )
+    .draw()
+    .map_err(|e| err(&e))?;
     for (k, (name, points)) in names.iter().zip(series).enumerate() {
         let color = PALETTE[k % PALETTE.len()];
         // A 2-pixel line's miter joins overshoot at the sharp corners of a series denser
@@ -371,14 +406,7 @@ where
         }
     }
     if !names.is_empty() {
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| err(&e))?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, &err)?;
     }
     root.present().map_err(|e| err(&e))
 }
@@ -465,18 +493,16 @@ pub fn delta_sweep(
             .y_label_area_size(80)
             .build_cartesian_2d(log(xr.clone()), lin(yr))
             .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("Ritz threshold δ")
-            .y_desc(y_label)
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .label_style(("sans-serif", 16))
-            .axis_desc_style(("sans-serif", 18))
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(205, 205, 205))
-            .draw()
-            .map_err(|e| err(&e))?;
+        house_style(
+            chart
+                .configure_mesh()
+                .x_desc("Ritz threshold δ")
+                .y_desc(y_label)
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v)),
+        )
+        .draw()
+        .map_err(|e| err(&e))?;
         let color = PALETTE[0];
         let style = color.stroke_width(2);
         chart
@@ -502,14 +528,7 @@ pub fn delta_sweep(
                     DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, dashed)
                 });
         }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| err(&e))?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, &err)?;
     }
     root.present().map_err(|e| err(&e))
 }

@@ -14,7 +14,9 @@ use std::path::{Path, PathBuf};
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use super::{PLOT_SIZE, PlotError, axis_range, draw_err, ensure_font, tick};
+use super::{
+    PLOT_SIZE, PlotError, axis_range, draw_err, draw_legend, ensure_font, house_style, tick,
+};
 use crate::ensemble::{read_table, weibull_fit};
 use crate::results::read_results;
 
@@ -131,18 +133,16 @@ pub fn force_displacement_band(
         .y_label_area_size(80)
         .build_cartesian_2d(xr, yr)
         .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("imposed displacement")
-        .y_desc("force")
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
-        .draw()
-        .map_err(|e| err(&e))?;
+    house_style(
+        chart
+            .configure_mesh()
+            .x_desc("imposed displacement")
+            .y_desc("force")
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v)),
+    )
+    .draw()
+    .map_err(|e| err(&e))?;
     let thin = RGBColor(120, 160, 210).stroke_width(1);
     for (k, c) in curves.iter().enumerate() {
         let drawn = chart
@@ -182,14 +182,7 @@ pub fn force_displacement_band(
         .map_err(|e| err(&e))?
         .label("mean")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], black));
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, &err)?;
     root.present().map_err(|e| err(&e))
 }
 
@@ -218,18 +211,16 @@ pub fn weibull_plot(peaks: &[f64], path: &Path, problem: &str) -> Result<(), Plo
         .y_label_area_size(80)
         .build_cartesian_2d(xr.clone(), yr)
         .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("ln(peak force)")
-        .y_desc("ln(−ln(1 − F)),  F = (i − 0.5)/n")
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
-        .draw()
-        .map_err(|e| err(&e))?;
+    house_style(
+        chart
+            .configure_mesh()
+            .x_desc("ln(peak force)")
+            .y_desc("ln(−ln(1 − F)),  F = (i − 0.5)/n")
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v)),
+    )
+    .draw()
+    .map_err(|e| err(&e))?;
     let blue = RGBColor(31, 119, 180);
     chart
         .draw_series(fit.points.iter().map(|&p| Circle::new(p, 5, blue.filled())))
@@ -245,13 +236,6 @@ pub fn weibull_plot(peaks: &[f64], path: &Path, problem: &str) -> Result<(), Plo
             .label(format!("fit: modulus m = {m:.3}, scale F0 = {scale:.4e}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red));
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, &err)?;
     root.present().map_err(|e| err(&e))
 }

@@ -4,13 +4,17 @@
 //! linear elastic fracture mechanics, σ_N = B f_t √(D₀/D)); see
 //! [`crate::size_effect`].
 
+use std::ops::Range;
 use std::path::Path;
+
+use plotters::chart::ChartContext;
+use plotters::coord::CoordTranslate;
 
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use super::{PLOT_SIZE, PlotError, axis_range, draw_err, ensure_font};
-use crate::size_effect::SizeEffectSummary;
+use super::{PLOT_SIZE, PlotError, axis_range, draw_err, draw_legend, ensure_font, house_style};
+use crate::size_effect::{BazantFit, SizeEffectSummary};
 
 /// The file of the figure, in the study's directory.
 pub const SIZE_EFFECT_FILE: &str = "size_effect.png";
@@ -79,18 +83,16 @@ pub fn size_effect_plot(summary: &SizeEffectSummary, path: &Path) -> Result<(), 
             yr.clone().log_scale().with_key_points(round_ticks(&yr)),
         )
         .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("depth D (lattice spacings)")
-        .y_desc("nominal strength σ_N = P_max / (b D)")
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.2e}"))
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
-        .draw()
-        .map_err(|e| err(&e))?;
+    house_style(
+        chart
+            .configure_mesh()
+            .x_desc("depth D (lattice spacings)")
+            .y_desc("nominal strength σ_N = P_max / (b D)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.2e}")),
+    )
+    .draw()
+    .map_err(|e| err(&e))?;
     let blue = RGBColor(31, 119, 180);
     chart
         .draw_series(
@@ -125,49 +127,58 @@ pub fn size_effect_plot(summary: &SizeEffectSummary, path: &Path) -> Result<(), 
         .label("mean ± standard deviation")
         .legend(move |(x, y)| Rectangle::new([(x + 7, y - 5), (x + 17, y + 5)], BLACK.filled()));
     if let Some(fit) = summary.fit {
-        let grid = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
-            (0..=CURVE)
-                .map(|k| {
-                    let d = d_lo * (d_hi / d_lo).powf(k as f64 / CURVE as f64);
-                    (d, f(d))
-                })
-                .filter(|&(_, s)| s >= yr.start && s <= yr.end)
-                .collect()
-        };
-        let red = RGBColor(214, 39, 40).stroke_width(3);
-        chart
-            .draw_series(LineSeries::new(grid(&|d| fit.nominal_strength(d)), red))
-            .map_err(|e| err(&e))?
-            .label("Bažant: σ_N = B f_t / √(1 + D/D₀)")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red));
-        let grey = RGBColor(110, 110, 110).stroke_width(2);
-        for (name, f) in [
-            (
-                "strength theory, LEFM (slope −1/2)",
-                Box::new(move |_: f64| fit.strength) as Box<dyn Fn(f64) -> f64>,
-            ),
-            (
-                "",
-                Box::new(move |d: f64| fit.strength * (fit.d0 / d).sqrt()),
-            ),
-        ] {
-            let drawn = chart
-                .draw_series(DashedLineSeries::new(grid(&*f), 8, 5, grey))
-                .map_err(|e| err(&e))?;
-            if !name.is_empty() {
-                drawn.label(name).legend(move |(x, y)| {
-                    DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, grey)
-                });
-            }
+        draw_fit(&mut chart, fit, xr, yr, &err)?;
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, &err)?;
+    root.present().map_err(|e| err(&e))
+}
+
+/// Draws Bažant's fitted law over `depths` and its two asymptotes, clipped to `strengths`.
+fn draw_fit<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    fit: BazantFit,
+    depths: Range<f64>,
+    strengths: Range<f64>,
+    err: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let grid = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
+        (0..=CURVE)
+            .map(|k| {
+                let d = depths.start * (depths.end / depths.start).powf(k as f64 / CURVE as f64);
+                (d, f(d))
+            })
+            .filter(|&(_, s)| (strengths.start..=strengths.end).contains(&s))
+            .collect()
+    };
+    let red = RGBColor(214, 39, 40).stroke_width(3);
+    chart
+        .draw_series(LineSeries::new(grid(&|d| fit.nominal_strength(d)), red))
+        .map_err(|e| err(&e))?
+        .label("Bažant: σ_N = B f_t / √(1 + D/D₀)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red));
+    let grey = RGBColor(110, 110, 110).stroke_width(2);
+    for (name, f) in [
+        (
+            "strength theory, LEFM (slope −1/2)",
+            Box::new(move |_: f64| fit.strength) as Box<dyn Fn(f64) -> f64>,
+        ),
+        (
+            "",
+            Box::new(move |d: f64| fit.strength * (fit.d0 / d).sqrt()),
+        ),
+    ] {
+        let drawn = chart
+            .draw_series(DashedLineSeries::new(grid(&*f), 8, 5, grey))
+            .map_err(|e| err(&e))?;
+        if !name.is_empty() {
+            drawn.label(name).legend(move |(x, y)| {
+                DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, grey)
+            });
         }
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))
+    Ok(())
 }
