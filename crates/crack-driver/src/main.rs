@@ -264,6 +264,11 @@ struct SolveArgs {
     /// the projector's cost).
     #[arg(long, default_value = "converged")]
     ritz: String,
+    /// How SRKS stores its projector's Ritz vectors C for the iterations: f64, or f32
+    /// (C rounded to f32 values, an exact basis of its own; CᵀK stays f64): a quarter
+    /// fewer bytes per iteration, the same projector.
+    #[arg(long, default_value = "f64")]
+    projector: String,
     /// Relative tolerance of the iterative solvers.
     #[arg(long)]
     tol: Option<f64>,
@@ -633,10 +638,18 @@ fn solve_options(args: &SolveArgs, ranks: usize, out: PathBuf) -> anyhow::Result
             args.ritz
         )
     })?;
+    let projector_storage =
+        krylov_recycle::ProjectorStorage::parse(&args.projector).with_context(|| {
+            format!(
+                "unknown --projector `{}` (expected f64 or f32)",
+                args.projector
+            )
+        })?;
     Ok(RunOptions {
         solver,
         parts,
         ritz_choice,
+        projector_storage,
         xi: args.xi,
         delta: args.delta,
         tol: args.tol,

@@ -41,7 +41,7 @@ use std::str::FromStr;
 use std::time::Instant;
 
 use krylov_recycle::dd::{Exchange, SingleProcess};
-use krylov_recycle::{CsrMatrix, FillOrdering, Params, RitzChoice, Strategy};
+use krylov_recycle::{CsrMatrix, FillOrdering, Params, ProjectorStorage, RitzChoice, Strategy};
 use serde::Serialize;
 
 use crate::config::{Algorithm, RunConfig};
@@ -132,6 +132,8 @@ pub struct RunOptions {
     pub parts: usize,
     /// Which converged Ritz vectors SRKS keeps.
     pub ritz_choice: RitzChoice,
+    /// How SRKS stores its projector's `C`.
+    pub projector_storage: ProjectorStorage,
 }
 
 impl RunOptions {
@@ -155,6 +157,7 @@ impl RunOptions {
             ordering: FillOrdering::Auto,
             parts: 2,
             ritz_choice: RitzChoice::Converged,
+            projector_storage: ProjectorStorage::Double,
         }
     }
 
@@ -164,6 +167,7 @@ impl RunOptions {
             threads: self.threads.max(1),
             ordering: self.ordering,
             ritz_choice: self.ritz_choice,
+            projector_storage: self.projector_storage,
             ..Params::default()
         };
         p.xi = self.xi.unwrap_or(DEFAULT_XI);

@@ -8,7 +8,7 @@ use std::process::Command;
 use crack_driver::config::{Algorithm, RunConfig};
 use crack_driver::results::{StepRecord, read_results};
 use crack_driver::run::{RunOptions, RunStatus, SolverChoice, run};
-use krylov_recycle::{FillOrdering, RitzChoice};
+use krylov_recycle::{FillOrdering, ProjectorStorage, RitzChoice};
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("crack-driver-tests-{}", std::process::id()));
@@ -489,6 +489,54 @@ fn srks_keeping_paying_ritz_vectors_follows_direct() {
     let whole = later(&steps);
     let got = later(&resumed);
     assert_eq!(got, whole, "iterations after the resume");
+}
+
+/// SRKS-explicit with its Ritz vectors stored in `f32` follows `direct`, records the
+/// storage, and a resumed run keeps it: it ends with the whole run's iterations.
+#[test]
+fn srks_with_an_f32_projector_follows_direct() {
+    let config = small_p0(24, 30);
+    let reference = tmp("f32-direct.h5");
+    run_with(&config, "direct", &reference);
+    let (_, _, ref_steps, _) = read_results(&reference).unwrap();
+    let solve = |name: &str, max_steps: Option<usize>| {
+        let out = tmp(&format!("projector-{name}.h5"));
+        let mut options = RunOptions::new("srks-explicit".parse().unwrap(), out.clone());
+        options.xi = Some(1e-1);
+        options.projector_storage = ProjectorStorage::Single;
+        let mut short = config.clone();
+        if let Some(m) = max_steps {
+            short.loading.max_steps = m;
+        }
+        (run(&short, &options).unwrap(), out, options)
+    };
+    let (whole, out, _) = solve("f32", None);
+    assert!(
+        whole.ritz_vectors > 0 && whole.max_rel_residual <= 1e-8,
+        "{whole:?}"
+    );
+    let (meta, _, steps, _) = read_results(&out).unwrap();
+    assert!(
+        meta.extra.contains(&("projector".into(), "f32".into())),
+        "{meta:?}"
+    );
+    assert_eq!(bonds(&steps), bonds(&ref_steps));
+    for (a, b) in steps.iter().zip(&ref_steps) {
+        assert!((a.force - b.force).abs() <= 1e-6 * b.force.abs());
+    }
+    let (_, cut, mut options) = solve("f32-cut", Some(12));
+    options.projector_storage = ProjectorStorage::Double;
+    options.resume = true;
+    options.max_steps_override = Some(config.loading.max_steps);
+    run(&config, &options).unwrap();
+    let (_, _, resumed, _) = read_results(&cut).unwrap();
+    assert_eq!(bonds(&resumed), bonds(&steps));
+    let later = |s: &[StepRecord]| s[13..].iter().map(|x| x.iterations).collect::<Vec<_>>();
+    assert_eq!(
+        later(&resumed),
+        later(&steps),
+        "iterations after the resume"
+    );
 }
 
 /// Certified early stopping saves iterations and keeps the crack path of `direct`.

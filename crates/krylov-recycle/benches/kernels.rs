@@ -324,6 +324,7 @@ fn bench_projector(table: &mut Table, size: &mut Size) {
         // Row-major r × n blocks, as srks::Projector stores C and CᵀK.
         let cmat: Vec<f64> = (0..r * n).map(|i| hash01(i as u64 + 11) - 0.5).collect();
         let ck: Vec<f64> = (0..r * n).map(|i| hash01(i as u64 + 13) - 0.5).collect();
+        let cmat32: Vec<f32> = cmat.iter().map(|&v| v as f32).collect();
         let z0: Vec<f64> = (0..n).map(|i| hash01(i as u64 + 17) - 0.5).collect();
         let mut z = z0.clone();
         let mut s = vec![0.0; r];
@@ -342,6 +343,25 @@ fn bench_projector(table: &mut Table, size: &mut Size) {
                 half + (n * 8) as f64,
                 || exec.rows_sub(&cmat, &s, &mut z),
             );
+            // With C in f32 (ProjectorStorage::Single): half the bytes of that half.
+            let quarter = (r * n * 4 + 2 * n * 8) as f64;
+            table.measure(
+                &format!("  z-=C s r={r} f32"),
+                size.name,
+                t,
+                quarter,
+                || exec.rows_sub(&cmat32, &s, &mut z),
+            );
+            z.copy_from_slice(&z0);
+            let bytes32 = (r * n * 12 + 3 * n * 8) as f64;
+            let name = format!("projector r={r} f32 C");
+            table.measure(&name, size.name, t, bytes32, || {
+                exec.rows_dot(&ck, &z, &mut s);
+                for v in s.iter_mut() {
+                    *v *= 1e-9;
+                }
+                exec.rows_sub(&cmat32, &s, &mut z);
+            });
             z.copy_from_slice(&z0);
             // The r × r Cholesky solve between the two products is O(r²) and left out.
             let mut apply = |z: &mut [f64]| {

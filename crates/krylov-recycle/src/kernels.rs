@@ -44,6 +44,28 @@ pub fn positive(x: f64) -> bool {
     x > 0.0
 }
 
+/// The entry type of a stored dense matrix the kernels read as `f64`: `f64` itself, or
+/// `f32` for a matrix kept at half the bytes (the SRKS projector's single-precision
+/// copy, [`crate::params::ProjectorStorage`]). Arithmetic is in `f64` either way.
+pub trait Stored: Copy + Send + Sync + 'static {
+    /// The value as an `f64` (exact for both types).
+    fn wide(self) -> f64;
+}
+
+impl Stored for f64 {
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self
+    }
+}
+
+impl Stored for f32 {
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        f64::from(self)
+    }
+}
+
 cholesky_updown::multiversion!(fn dot_seq[](x: &[f64], y: &[f64]) -> f64 = dot_seq_body[]);
 
 /// Sequential dot product of one block, four-way unrolled (fixed order); called through
@@ -56,39 +78,39 @@ fn dot_seq_body(x: &[f64], y: &[f64]) -> f64 {
     dot_finish(s, &x[m..], &y[m..])
 }
 
-cholesky_updown::multiversion!(fn dot_lanes[](s: &mut [f64; 4], x: &[f64], y: &[f64]) = dot_lanes_body[]);
+cholesky_updown::multiversion!(fn dot_lanes[T: Stored](s: &mut [f64; 4], x: &[T], y: &[f64]) = dot_lanes_body[T]);
 
 /// The body of [`dot_seq_body`] on a stretch whose length is a multiple of 4: entry `k`
 /// goes into the partial sum `s[k mod 4]`. A dot product split into such stretches
 /// (then [`dot_finish`]) gives the bits of `dot_seq` on the whole.
 #[inline(always)]
-fn dot_lanes_body(s: &mut [f64; 4], x: &[f64], y: &[f64]) {
+fn dot_lanes_body<T: Stored>(s: &mut [f64; 4], x: &[T], y: &[f64]) {
     debug_assert_eq!(x.len() % 4, 0);
     for (a, b) in x.chunks_exact(4).zip(y.chunks_exact(4)) {
-        s[0] += a[0] * b[0];
-        s[1] += a[1] * b[1];
-        s[2] += a[2] * b[2];
-        s[3] += a[3] * b[3];
+        s[0] += a[0].wide() * b[0];
+        s[1] += a[1].wide() * b[1];
+        s[2] += a[2].wide() * b[2];
+        s[3] += a[3].wide() * b[3];
     }
 }
 
 /// Adds up the partial sums of [`dot_lanes_body`] and the last `len mod 4` products.
 #[inline(always)]
-fn dot_finish(s: [f64; 4], xr: &[f64], yr: &[f64]) -> f64 {
+fn dot_finish<T: Stored>(s: [f64; 4], xr: &[T], yr: &[f64]) -> f64 {
     let mut t = (s[0] + s[1]) + (s[2] + s[3]);
     for (a, b) in xr.iter().zip(yr) {
-        t += a * b;
+        t += a.wide() * b;
     }
     t
 }
 
-cholesky_updown::multiversion!(fn accumulate[](acc: &mut [f64], c: f64, row: &[f64]) = accumulate_body[]);
+cholesky_updown::multiversion!(fn accumulate[T: Stored](acc: &mut [f64], c: f64, row: &[T]) = accumulate_body[T]);
 
 /// `acc += c · row` (through `accumulate`, like `dot_seq`).
 #[inline(always)]
-fn accumulate_body(acc: &mut [f64], c: f64, row: &[f64]) {
+fn accumulate_body<T: Stored>(acc: &mut [f64], c: f64, row: &[T]) {
     for (a, r) in acc.iter_mut().zip(row) {
-        *a += c * r;
+        *a += c * r.wide();
     }
 }
 
@@ -371,7 +393,7 @@ impl Exec {
     ///
     /// Works block by block (the blocks of [`dot_block_len`]) over groups of rows, so a
     /// block of `x` is read from memory once per group instead of once per row.
-    pub fn rows_dot(&self, rows: &[f64], x: &[f64], out: &mut [f64]) {
+    pub fn rows_dot<T: Stored>(&self, rows: &[T], x: &[f64], out: &mut [f64]) {
         const GROUP: usize = 16;
         let n = x.len();
         assert_eq!(rows.len(), out.len() * n);
@@ -425,7 +447,7 @@ impl Exec {
 
     /// `z[i] -= Σ_j coef[j]·rows[j][i]` (sum over `j` in increasing order, then
     /// subtracted), for the row-major `coef.len() × n` matrix `rows`.
-    pub fn rows_sub(&self, rows: &[f64], coef: &[f64], z: &mut [f64]) {
+    pub fn rows_sub<T: Stored>(&self, rows: &[T], coef: &[f64], z: &mut [f64]) {
         let n = z.len();
         assert_eq!(rows.len(), coef.len() * n);
         if coef.is_empty() {

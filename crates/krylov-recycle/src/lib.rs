@@ -113,6 +113,8 @@ pub use error::{ParamError, SolveError};
 pub use ic::{IcParams, IncompleteCholesky};
 pub use kernels::Exec;
 pub use op::{IdentityPrecond, JacobiPrecond, LinOp, Precond};
-pub use params::{AdaptiveParams, AutoParams, Params, RitzChoice, SolveInfo, StopRule, Strategy};
+pub use params::{
+    AdaptiveParams, AutoParams, Params, ProjectorStorage, RitzChoice, SolveInfo, StopRule, Strategy,
+};
 pub use pcg::{CgWorkspace, PcgParams};
 pub use sequence::{Certificate, SequenceSolver};

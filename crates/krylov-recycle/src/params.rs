@@ -329,6 +329,37 @@ impl RitzChoice {
     }
 }
 
+/// How SRKS stores the `C` and `CᵀK` its projector reads every iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ProjectorStorage {
+    /// `C` and `CᵀK` in `f64`: `2·r·n·8` bytes read per iteration.
+    #[default]
+    Double,
+    /// `C` rounded to `f32` values when the Ritz vectors are formed (a basis of the
+    /// same span to single precision, held exactly in `f32`), `CᵀK` computed from it
+    /// and kept in `f64`: the iterations read `r·n·12` bytes, a quarter less, and the
+    /// projector is as exact as with `Double` (see [`crate::srks`]).
+    Single,
+}
+
+impl ProjectorStorage {
+    /// Every storage, in the order of [`ProjectorStorage::name`]'s list.
+    pub const ALL: [ProjectorStorage; 2] = [ProjectorStorage::Double, ProjectorStorage::Single];
+
+    /// The name used on command lines and in result files: `f64` or `f32`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ProjectorStorage::Double => "f64",
+            ProjectorStorage::Single => "f32",
+        }
+    }
+
+    /// The storage of a [`ProjectorStorage::name`], `None` for any other string.
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
 /// Solver parameters. Every field is public; start from [`Params::default`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
@@ -374,6 +405,9 @@ pub struct Params {
     /// Which converged Ritz vectors SRKS and SRKS-explicit keep. Default
     /// [`RitzChoice::Converged`].
     pub ritz_choice: RitzChoice,
+    /// How SRKS and SRKS-explicit store the projector's `C` and `CᵀK` for the
+    /// iterations. Default [`ProjectorStorage::Double`].
+    pub projector_storage: ProjectorStorage,
     /// [`Strategy::SrksAdaptive`] rules. Default [`AdaptiveParams::default`].
     pub adaptive: AdaptiveParams,
     /// [`Strategy::Auto`] cost model. Default [`AutoParams::default`].
@@ -409,6 +443,7 @@ impl Default for Params {
             srks_refresh_every: None,
             max_recycled: None,
             ritz_choice: RitzChoice::Converged,
+            projector_storage: ProjectorStorage::Double,
             adaptive: AdaptiveParams::default(),
             auto: AutoParams::default(),
             ordering: FillOrdering::Auto,

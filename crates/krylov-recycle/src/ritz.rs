@@ -32,6 +32,8 @@
 
 use faer::{Mat, Side};
 
+use crate::params::ProjectorStorage;
+
 /// The `p × p` Lanczos tridiagonal of a CG run: `(diagonal ζ, off-diagonal η)`.
 ///
 /// # Panics
@@ -169,9 +171,14 @@ pub fn iteration_bytes(n: usize, nnz_k: usize, nnz_l: usize) -> f64 {
 }
 
 /// The cost of one kept vector relative to a CG iteration: the projector reads its rows of
-/// `C` and `CᵀK`, `16 n` bytes, every iteration ([`crate::srks`]).
-pub fn vector_cost(n: usize, nnz_k: usize, nnz_l: usize) -> f64 {
-    16.0 * n as f64 / iteration_bytes(n, nnz_k, nnz_l)
+/// `C` and `CᵀK` every iteration ([`crate::srks`]), `16 n` bytes, or `12 n` with `C` in
+/// `f32` ([`ProjectorStorage::Single`]).
+pub fn vector_cost(n: usize, nnz_k: usize, nnz_l: usize, storage: ProjectorStorage) -> f64 {
+    let bytes = match storage {
+        ProjectorStorage::Double => 16.0,
+        ProjectorStorage::Single => 12.0,
+    };
+    bytes * n as f64 / iteration_bytes(n, nnz_k, nnz_l)
 }
 
 /// Of the converged pairs of `sel`, those at the two ends of the spectrum whose deflation
@@ -320,8 +327,10 @@ mod tests {
     #[test]
     fn the_cost_of_a_vector_is_its_share_of_an_iterations_bytes() {
         // PA: n = 240 000, nnz(K) = 5.0 M, nnz(L) = 4.6 M: 3.84 MB of 197 MB.
-        let c = vector_cost(240_000, 5_000_000, 4_600_000);
+        let c = vector_cost(240_000, 5_000_000, 4_600_000, ProjectorStorage::Double);
         assert!((c - 3.84e6 / 197.28e6).abs() < 1e-12, "{c}");
+        let c = vector_cost(240_000, 5_000_000, 4_600_000, ProjectorStorage::Single);
+        assert!((c - 2.88e6 / 197.28e6).abs() < 1e-12, "{c}");
         assert_eq!(iteration_bytes(1, 1, 1), 12.0 + 24.0 + 112.0);
     }
 }

@@ -37,12 +37,23 @@
 //!   side, which stays positive when rounding lets `Cᵀg` drift from zero (an ill-
 //!   conditioned `C` with a weak preconditioner): the left side then turns negative and
 //!   used to be reported as a breakdown of an SPD system.
+//! - [`ProjectorStorage::Single`] rounds `C` to `f32` values once, before `CᵀK` is
+//!   formed: the rounded rows are a basis of their own span, held exactly by an `f32`
+//!   copy, so the correction reads `C` at half its bytes and `P` is still an exact
+//!   K-orthogonal projector. `CᵀK` stays `f64`: rounding it, which no choice of basis
+//!   makes exact, leaves the correction short of K-orthogonal to `C`, and the residual
+//!   keeps components along `KC` that the deflated directions never reduce (DEF2's
+//!   sensitivity to an inexact coarse space, Tang et al. 2009). With `f32` copies of
+//!   both `C` and `CᵀK`, CG diverged on a 30 × 30 lattice at tolerance 1e-10.
 //!
 //! # References
 //! - Y. Saad, M. Yeung, J. Erhel, F. Guyomarc'h, "A deflated version of the conjugate
 //!   gradient algorithm", SIAM J. Sci. Comput. 21 (2000) 1909–1926,
 //!   doi:10.1137/S1064827598339608.
 //! - C. Rey, F. Risler (1998), P. Gosselet, C. Rey (2002): see [`crate::ritz`].
+//! - J. M. Tang, R. Nabben, C. Vuik, Y. A. Erlangga, "Comparison of two-level
+//!   preconditioners derived from deflation, domain decomposition and multigrid
+//!   methods", J. Sci. Comput. 39 (2009) 340–370, doi:10.1007/s10915-009-9272-6.
 //! - Gavoille, Delaplace, Rey, EJCM 18 (2009), Algorithms 2–3, §3.3.1–3.3.2.
 
 use std::time::Instant;
@@ -50,7 +61,7 @@ use std::time::Instant;
 use crate::error::SolveError;
 use crate::kernels::Exec;
 use crate::op::LinOp;
-use crate::params::{RitzChoice, SolveInfo};
+use crate::params::{ProjectorStorage, RitzChoice, SolveInfo};
 use crate::pcg::{Hooks, Lanczos, ZCorrection, residual};
 use crate::ritz::{RitzSelection, keep_paying, select_ritz, vector_cost};
 use crate::strategy::{Context, Recycled, SequenceStrategy, System};
@@ -76,6 +87,10 @@ pub(crate) struct Projector {
     /// False when the factorisation failed even after recomputation (projector unused).
     pub usable: bool,
     pub systems_since_refresh: usize,
+    /// [`ProjectorStorage::Single`]: `C` holds `f32` values ([`Projector::set_storage`])
+    /// and `low_c` is their `f32` copy, which the correction reads.
+    pub storage: ProjectorStorage,
+    low_c: Vec<f32>,
 }
 
 /// Relative K-norm below which a recycled vector counts as dependent on the others.
@@ -103,6 +118,22 @@ impl Projector {
             valid: false,
             usable: false,
             systems_since_refresh: 0,
+            storage: ProjectorStorage::Double,
+            low_c: Vec::new(),
+        }
+    }
+
+    /// Sets how `C` is stored. [`ProjectorStorage::Single`] rounds `C` to `f32` values,
+    /// a basis of (almost) the same span that `f32` holds exactly, so `CᵀK` and `CᵀKC`
+    /// must be computed afterwards (`valid` is cleared) and the projector stays exact.
+    pub fn set_storage(&mut self, storage: ProjectorStorage) {
+        self.storage = storage;
+        self.low_c.clear();
+        if storage == ProjectorStorage::Single {
+            for v in &mut self.c {
+                *v = f64::from(*v as f32);
+            }
+            self.valid = false;
         }
     }
 
@@ -117,6 +148,11 @@ impl Projector {
         if a == 0 {
             return;
         }
+        debug_assert!(
+            self.storage == ProjectorStorage::Double
+                || c_new.iter().all(|&v| f64::from(v as f32) == v),
+            "a single-precision projector takes rows of f32 values"
+        );
         let r = r0 + a;
         self.c.extend_from_slice(c_new);
         self.ck.extend_from_slice(ck_new);
@@ -267,6 +303,10 @@ impl Projector {
         }
         self.chol.copy_from_slice(&self.ckc);
         self.usable = dense_cholesky(&mut self.chol, self.r);
+        if self.storage == ProjectorStorage::Single && self.low_c.len() != self.c.len() {
+            self.low_c.clear();
+            self.low_c.extend(self.c.iter().map(|&v| v as f32));
+        }
         self.usable
     }
 
@@ -355,7 +395,10 @@ impl ZCorrection for Projector {
         }
         exec.rows_dot(&self.ck, z, &mut self.s);
         dense_cholesky_solve(&self.chol, self.r, &mut self.s);
-        exec.rows_sub(&self.c, &self.s, z);
+        match self.storage {
+            ProjectorStorage::Double => exec.rows_sub(&self.c, &self.s, z),
+            ProjectorStorage::Single => exec.rows_sub(&self.low_c, &self.s, z),
+        }
     }
 }
 
@@ -479,12 +522,13 @@ impl SrksStrategy {
                 }
                 RitzChoice::Paying => {
                     let nnz_l = cx.precond.map_or(0, |m| m.nnz());
-                    let cost = vector_cost(n, sys.k.nnz(), nnz_l);
+                    let cost = vector_cost(n, sys.k.nnz(), nnz_l, p.projector_storage);
                     let all = select_ritz(&lz.alpha[..steps], &lz.beta, p.delta, None);
                     keep_paying(&all, cost, p.max_recycled)
                 }
             };
             let mut proj = Projector::from_ritz(lz, &sel);
+            proj.set_storage(p.projector_storage);
             if self.explicit {
                 proj.recompute(cx.exec, sys.k);
             }
@@ -697,5 +741,41 @@ mod tests {
         p.recompute(&Exec::seq(), &k);
         assert!(p.factor());
         assert_eq!(p.r, 2);
+    }
+
+    #[test]
+    fn a_single_precision_projector_is_exact_on_its_rounded_basis() {
+        let n = 50;
+        let k = laplacian(n);
+        let exec = Exec::seq();
+        let c = rows(n, &[1.0, 2.0]);
+        let rounded: Vec<f64> = c.iter().map(|&v| f64::from(v as f32)).collect();
+        assert_ne!(rounded, c, "the test rows must not be f32 values already");
+        let mut single = Projector::from_rows(n, c, vec![1.0; 2]);
+        single.set_storage(ProjectorStorage::Single);
+        assert_eq!(single.c, rounded);
+        let mut double = Projector::from_rows(n, rounded, vec![1.0; 2]);
+        for p in [&mut single, &mut double] {
+            p.recompute(&exec, &k);
+            assert!(p.factor());
+        }
+        // The f32 copy holds the rounded basis exactly: the same correction, bit for bit.
+        let z0: Vec<f64> = (0..n).map(|i| (i as f64).sqrt()).collect();
+        let (mut zs, mut zd) = (z0.clone(), z0);
+        single.correct(&exec, &[], &mut zs);
+        double.correct(&exec, &[], &mut zd);
+        assert_eq!(zs, zd);
+        // And it is a K-orthogonal projection: cᵀK P z = 0 for every kept vector.
+        let mut kz = vec![0.0; n];
+        k.spmv(&zs, &mut kz);
+        assert_eq!(single.r, 2);
+        for j in 0..2 {
+            let d: f64 = single.c[j * n..(j + 1) * n]
+                .iter()
+                .zip(&kz)
+                .map(|(a, b)| a * b)
+                .sum();
+            assert!(d.abs() < 1e-12, "row {j}: cᵀK P z = {d}");
+        }
     }
 }

@@ -4,8 +4,8 @@ mod common;
 use common::*;
 use krylov_recycle::pcg::{CgWorkspace, PcgParams, pcg};
 use krylov_recycle::{
-    Certificate, CsrMatrix, IdentityPrecond, MatrixError, Params, SequenceSolver, SolveError,
-    StopRule, Strategy, SymBlock,
+    Certificate, CsrMatrix, IdentityPrecond, MatrixError, Params, ProjectorStorage, SequenceSolver,
+    SolveError, StopRule, Strategy, SymBlock,
 };
 
 const ALL: [Strategy; 6] = [
@@ -134,6 +134,58 @@ fn explicit_equals_plain_srks_on_many_local_changes() {
     }
     for (a, b) in res[0].iter().zip(&res[1]) {
         assert!(a.abs_diff(*b) <= 1, "{:?} vs {:?}", res[0], res[1]);
+    }
+}
+
+/// SRKS-explicit with the `f32` copy of its projector along a breaking sequence at a
+/// tolerance below single precision: every solution is the dense solve's, and the
+/// iterations are the `f64` projector's within a few.
+#[test]
+fn a_single_precision_projector_solves_as_the_double_one() {
+    let (k0, edges) = lattice(30, 30, 1, 41);
+    let n = k0.nrows;
+    let f = random_vec(n, 42);
+    let mut runs = Vec::new();
+    for storage in ProjectorStorage::ALL {
+        let mut k = k0.clone();
+        let mut s = SequenceSolver::new(Params {
+            strategy: Strategy::SrksExplicit,
+            tol: 1e-10,
+            projector_storage: storage,
+            ..Params::default()
+        })
+        .unwrap();
+        let mut u = vec![0.0; n];
+        let mut it = Vec::new();
+        for step in 0..20 {
+            let ch = (step > 0).then(|| {
+                let b = break_edge(edges[(step * 211) % edges.len()]);
+                k.add_sym_block(&b).unwrap();
+                vec![b]
+            });
+            let info = s.solve(&k, &f, ch.as_deref(), &mut u).unwrap();
+            assert!(
+                info.rel_residual < 1e-9,
+                "{storage:?} step {step}: {info:?}"
+            );
+            let e = rel_err(&u, &dense_solve(&k, &f));
+            assert!(e < 1e-6, "{storage:?} step {step}: error {e}");
+            if step > 0 {
+                assert!(
+                    info.recycled > 0,
+                    "{storage:?} step {step}: nothing recycled"
+                );
+            }
+            it.push(info.iterations);
+        }
+        runs.push(it);
+    }
+    let (double, single) = (&runs[0], &runs[1]);
+    for (a, b) in double.iter().zip(single) {
+        assert!(
+            a.abs_diff(*b) <= 2 + a / 20,
+            "f64 {double:?} vs f32 {single:?}"
+        );
     }
 }
 

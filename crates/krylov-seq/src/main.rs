@@ -46,8 +46,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use krylov_recycle::dd::{DdError, DdSolver, Decomposition};
 use krylov_recycle::mtx::{self, Format, MtxError, MtxErrorKind, Symmetry};
 use krylov_recycle::{
-    CsrMatrix, FillOrdering, ParamError, Params, RitzChoice, SequenceSolver, SolveError, SolveInfo,
-    StopRule, Strategy, SymBlock,
+    CsrMatrix, FillOrdering, ParamError, Params, ProjectorStorage, RitzChoice, SequenceSolver,
+    SolveError, SolveInfo, StopRule, Strategy, SymBlock,
 };
 
 const AFTER_HELP: &str = "\
@@ -110,6 +110,10 @@ struct SolveArgs {
     /// ends of the spectrum that pay for the projector's cost.
     #[arg(long, value_enum, default_value_t = RitzArg::Converged)]
     ritz: RitzArg,
+    /// How SRKS stores the projector's C and CᵀK for the iterations: f64, or an f32 copy
+    /// made once per system (half the bytes).
+    #[arg(long, value_enum, default_value_t = ProjectorArg::F64)]
+    projector: ProjectorArg,
     /// srks-explicit: recompute CᵀK and CᵀKC from K every this many systems.
     #[arg(long)]
     srks_refresh_every: Option<usize>,
@@ -164,6 +168,14 @@ enum RitzArg {
     Converged,
     /// The converged ones whose deflation pays for its cost (krylov_recycle::ritz::keep_paying).
     Paying,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ProjectorArg {
+    /// C and CᵀK in f64.
+    F64,
+    /// An f32 copy of C and CᵀK for the iterations.
+    F32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -472,6 +484,10 @@ fn params(a: &SolveArgs, strategy: Strategy) -> Result<Params, CliError> {
         ritz_choice: match a.ritz {
             RitzArg::Converged => RitzChoice::Converged,
             RitzArg::Paying => RitzChoice::Paying,
+        },
+        projector_storage: match a.projector {
+            ProjectorArg::F64 => ProjectorStorage::Double,
+            ProjectorArg::F32 => ProjectorStorage::Single,
         },
         ordering: a.ordering,
         ..defaults

@@ -85,6 +85,7 @@ pub(super) fn run_meta(problem: &Problem, options: &RunOptions) -> RunMeta {
             ("threads".into(), params.threads.to_string()),
             ("ordering".into(), params.ordering.name().into()),
             ("ritz".into(), params.ritz_choice.name().into()),
+            ("projector".into(), params.projector_storage.name().into()),
             ("certify".into(), options.certify.to_string()),
             (
                 "certify_load_tol".into(),

@@ -22,7 +22,8 @@ use std::rc::Rc;
 use indicatif::ProgressBar;
 use krylov_recycle::dd::Exchange;
 use krylov_recycle::{
-    Certificate, FillOrdering, Params, RitzChoice, SolveInfo, Strategy, auto::Decision,
+    Certificate, FillOrdering, Params, ProjectorStorage, RitzChoice, SolveInfo, Strategy,
+    auto::Decision,
 };
 
 use super::engine::{DecomposedSetup, Engine};
@@ -197,6 +198,9 @@ impl Setup {
         }
         if let Some(r) = extra("ritz").and_then(|r| RitzChoice::parse(r)) {
             params.ritz_choice = r;
+        }
+        if let Some(s) = extra("projector").and_then(|s| ProjectorStorage::parse(s)) {
+            params.projector_storage = s;
         }
         Ok(Start::Ready(Box::new(Self {
             config,
