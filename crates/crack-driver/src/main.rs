@@ -161,7 +161,7 @@ enum Command {
     /// specimens, then fit Bažant's size-effect law to their nominal strengths.
     ///
     /// Depth D (in cells, along the last axis: y in 2D, z in 3D) resizes the
-    /// configuration by D / cells[last] on every axis; its seeds go to DIR/depth-NNNN as
+    /// configuration by D / `cells[last]` on every axis; its seeds go to DIR/depth-NNNN as
     /// `crack ensemble` writes them (finished seeds are skipped, killed ones resumed).
     /// The nominal strength of a seed is P_max / (b D), b the thickness (3D: the extent
     /// along y). Bažant's law sigma_N = B f_t / sqrt(1 + D/D0) is fitted by the linear
