@@ -480,15 +480,24 @@ fn srks_keeping_paying_ritz_vectors_follows_direct() {
     // file's choice wins), the run ends with the whole run's iterations, one for one.
     let (_, cut, mut options) = solve(RitzChoice::Paying, "paying-cut", Some(12));
     options.ritz_choice = RitzChoice::Converged;
+    resume_gives_the_whole_run(&config, options, &cut, &steps);
+}
+
+/// Resumes the run of `options` stopped in `cut` up to `config`'s steps and checks that
+/// it breaks the bonds of the uninterrupted `whole` with its iterations after the resume.
+fn resume_gives_the_whole_run(
+    config: &RunConfig,
+    mut options: RunOptions,
+    cut: &Path,
+    whole: &[StepRecord],
+) {
     options.resume = true;
     options.max_steps_override = Some(config.loading.max_steps);
-    run(&config, &options).unwrap();
-    let (_, _, resumed, _) = read_results(&cut).unwrap();
-    assert_eq!(bonds(&resumed), bonds(&steps));
+    run(config, &options).unwrap();
+    let (_, _, resumed, _) = read_results(cut).unwrap();
+    assert_eq!(bonds(&resumed), bonds(whole));
     let later = |s: &[StepRecord]| s[13..].iter().map(|x| x.iterations).collect::<Vec<_>>();
-    let whole = later(&steps);
-    let got = later(&resumed);
-    assert_eq!(got, whole, "iterations after the resume");
+    assert_eq!(later(&resumed), later(whole), "iterations after the resume");
 }
 
 /// SRKS-explicit with its Ritz vectors stored in `f32` follows `direct`, records the
@@ -526,17 +535,7 @@ fn srks_with_an_f32_projector_follows_direct() {
     }
     let (_, cut, mut options) = solve("f32-cut", Some(12));
     options.projector_storage = ProjectorStorage::Double;
-    options.resume = true;
-    options.max_steps_override = Some(config.loading.max_steps);
-    run(&config, &options).unwrap();
-    let (_, _, resumed, _) = read_results(&cut).unwrap();
-    assert_eq!(bonds(&resumed), bonds(&steps));
-    let later = |s: &[StepRecord]| s[13..].iter().map(|x| x.iterations).collect::<Vec<_>>();
-    assert_eq!(
-        later(&resumed),
-        later(&steps),
-        "iterations after the resume"
-    );
+    resume_gives_the_whole_run(&config, options, &cut, &steps);
 }
 
 /// Certified early stopping saves iterations and keeps the crack path of `direct`.
