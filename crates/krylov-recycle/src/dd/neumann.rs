@@ -2,15 +2,17 @@
 //! of `K⁰` (Le Tallec 1994), and the coarse space that balances it (Mandel 1993):
 //!
 //! ```text
-//! M⁻¹ r = Σ_s R_sᵀ D_s (S⁽ˢ⁾ + ε Δ_s)⁻¹ D_s R_s r,
+//! M⁻¹ r = Σ_s R_sᵀ D_s (S⁽ˢ⁾ + ε Δ_s)⁻¹ D_sᵀ R_s r,
 //! ```
 //!
 //! with `S⁽ˢ⁾` the Schur complement on its interface dofs `Γ_s` of the part's own
 //! stiffness `K⁽ˢ⁾ = Σ_{e ∈ s} K_e` (its elements only, so `Σ_s K⁽ˢ⁾ = K`), `D_s` the
-//! stiffness weights `K⁽ˢ⁾_gg / K_gg` of each interface dof (`Σ_s D_s = I`; a part that
-//! touches a dof only through a nearly degenerate beam barely counts), and `ε Δ_s` (`ε` =
-//! `1e-6` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift that makes the
-//! local problem of a floating part (one without supports) non-singular. A floating
+//! block stiffness weights `K_pp⁻¹ K⁽ˢ⁾_pp` on the dofs of each interface group `p` (a
+//! particle: its 3 or 6 dofs; `Σ_s D_s = I`; a part that touches a particle only
+//! through a nearly degenerate beam barely counts), the simplest of the "deluxe"
+//! scalings, which weigh by the parts' stiffness rather than by their number, and
+//! `ε Δ_s` (`ε` = `1e-6` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift
+//! that makes the local problem of a floating part (one without supports) non-singular. A floating
 //! part's rigid-body modes then give `M⁻¹S` large eigenvalues. Balancing
 //! Neumann–Neumann removes them with a coarse problem on those modes; here they are
 //! found without coordinates, as the vectors each part's shifted inverse amplifies most
@@ -27,6 +29,9 @@
 //!   Comput. Mech. Adv. 1:121–220.
 //! - J. Mandel (1993), *Balancing domain decomposition*, Commun. Numer. Methods Eng.
 //!   9:233–241, doi:10.1002/cnm.1640090307.
+//! - C. R. Dohrmann, O. B. Widlund (2016), *A BDDC algorithm with deluxe scaling for
+//!   three-dimensional H(curl) problems*, Comm. Pure Appl. Math. 69:745–770 (deluxe
+//!   scaling).
 
 use std::cell::RefCell;
 
@@ -36,10 +41,11 @@ use super::DdError;
 use super::decomposition::{Decomposition, Place};
 use super::exchange::Exchange;
 use crate::op::Precond;
+use crate::srks::{dense_cholesky, dense_cholesky_solve};
 
 /// Shift of each part's Neumann matrix on its interface dofs, relative to the diagonal
 /// of the assembled `K_ΓΓ`. On PB 16³, 4 parts, the first 50 systems (first / median
-/// later interface iterations): 99 / 22 for 1e-1, 63 / 16 for 1e-2, 36 / 17 for 1e-4,
+/// later interface iterations, with the per-dof weights `K⁽ˢ⁾_gg / K_gg`): 99 / 22 for 1e-1, 63 / 16 for 1e-2, 36 / 17 for 1e-4,
 /// 33 / 15 for 1e-6 and 1e-8; 1e-10 leaves a floating part's matrix too close to
 /// singular to factor. With weights by multiplicity instead of stiffness, and the shift
 /// relative to each part's own diagonal, CG stagnated on PB 8³.
@@ -49,60 +55,79 @@ pub(super) const NEUMANN_SHIFT: f64 = 1e-6;
 #[derive(Debug)]
 pub(super) struct LocalNeumann {
     n_i: usize,
-    /// Interface indices of `Γ_s`, increasing.
+    /// Interface indices of `Γ_s`, increasing: the whole groups (particles) its elements
+    /// touch, one after the other.
     gamma: Vec<u32>,
-    /// The diagonal of `K⁽ˢ⁾` on `Γ_s`, then (after [`Neumann::new`]) the weights `D_s`.
+    /// Where each group starts in `gamma`, and the end.
+    block_start: Vec<usize>,
+    /// Per group, row-major: `K⁽ˢ⁾` on the group's dofs, then (after [`Neumann::new`])
+    /// the weight `D_s = K_gg⁻¹ K⁽ˢ⁾_gg`.
     weight: Vec<f64>,
     factor: UpdatableCholesky,
     rhs: Vec<f64>,
+    /// `|Γ_s|` values: the residual gathered, then the weighed correction.
+    gathered: Vec<f64>,
 }
 
 impl LocalNeumann {
-    /// The Neumann matrix of part `part` from the elements assigned to it.
+    /// The Neumann matrix of part `part` from the elements assigned to it; `blocks`
+    /// holds where each group of interface dofs starts ([`interface_blocks`]).
     pub fn new(
         part: u32,
         d: &Decomposition,
         elements: &[SymBlock],
         kgg_diag: &[f64],
+        blocks: &[usize],
         params: UpdownParams,
     ) -> Result<Self, DdError> {
         let n_i = d.interiors[part as usize].len();
-        let mut local_of_gamma = vec![u32::MAX; d.n_interface()];
-        let mut gamma = Vec::new();
+        let block_of = block_of_index(blocks);
         let mine: Vec<&SymBlock> = elements
             .iter()
             .filter(|e| d.part_of(&e.dofs).ok() == Some(part))
             .collect();
+        let mut touched = vec![false; blocks.len() - 1];
         for e in &mine {
             for &x in &e.dofs {
-                if let Place::Interface { index } = d.place[x as usize]
-                    && local_of_gamma[index as usize] == u32::MAX
-                {
-                    local_of_gamma[index as usize] = 0;
-                    gamma.push(index);
+                if let Place::Interface { index } = d.place[x as usize] {
+                    touched[block_of[index as usize]] = true;
                 }
             }
         }
-        gamma.sort_unstable();
-        for (k, &g) in gamma.iter().enumerate() {
-            local_of_gamma[g as usize] = (n_i + k) as u32;
+        let mut local_of_gamma = vec![u32::MAX; d.n_interface()];
+        let mut gamma = Vec::new();
+        let mut block_start = vec![0];
+        let mut weight_start = vec![0];
+        for (b, _) in touched.iter().enumerate().filter(|(_, t)| **t) {
+            for g in blocks[b]..blocks[b + 1] {
+                local_of_gamma[g] = (n_i + gamma.len()) as u32;
+                gamma.push(g as u32);
+            }
+            block_start.push(gamma.len());
+            let m = blocks[b + 1] - blocks[b];
+            weight_start.push(weight_start.last().copied().unwrap_or(0) + m * m);
         }
         let local = |x: u32| match d.place[x as usize] {
             Place::Interior { index, .. } => index as usize,
             Place::Interface { index } => local_of_gamma[index as usize] as usize,
         };
+        let local_block = block_of_index(&block_start);
         let m = n_i + gamma.len();
         let mut trip = Vec::new();
-        let mut weight = vec![0.0; gamma.len()];
+        let mut weight = vec![0.0; *weight_start.last().expect("starts at 0")];
         for e in &mine {
             let k = e.dofs.len();
             for (a, &x) in e.dofs.iter().enumerate() {
                 let la = local(x);
-                for (b, &y) in e.dofs.iter().enumerate() {
-                    trip.push((la, local(y), e.block[a * k + b]));
-                }
-                if la >= n_i {
-                    weight[la - n_i] += e.block[a * k + a];
+                for (c, &y) in e.dofs.iter().enumerate() {
+                    let lc = local(y);
+                    let v = e.block[a * k + c];
+                    trip.push((la, lc, v));
+                    if la >= n_i && lc >= n_i && local_block[la - n_i] == local_block[lc - n_i] {
+                        let j = local_block[la - n_i];
+                        let (lo, w) = (block_start[j], block_start[j + 1] - block_start[j]);
+                        weight[weight_start[j] + (la - n_i - lo) * w + (lc - n_i - lo)] += v;
+                    }
                 }
             }
         }
@@ -110,15 +135,23 @@ impl LocalNeumann {
             trip.push((n_i + k, n_i + k, NEUMANN_SHIFT * kgg_diag[g as usize]));
         }
         let kn = CsrMatrix::from_triplets(m, m, &trip);
+        let gamma_len = gamma.len();
         let factor = UpdatableCholesky::with_params(&kn, params)
             .map_err(|e| DdError::Factor { part, source: e })?;
         Ok(Self {
             n_i,
             gamma,
+            block_start,
             weight,
             factor,
             rhs: vec![0.0; m],
+            gathered: vec![0.0; gamma_len],
         })
+    }
+
+    /// The groups of `Γ_s`: (position in `gamma`, size, offset of the weight).
+    fn groups(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        groups(&self.block_start)
     }
 
     /// Entries of the factor.
@@ -145,27 +178,56 @@ impl Neumann {
         params: UpdownParams,
         exchange: &dyn Exchange,
     ) -> Result<Self, DdError> {
+        let blocks = interface_blocks(d);
         let locals = parts
             .iter()
-            .map(|&p| LocalNeumann::new(p, d, elements, kgg_diag, params))
+            .map(|&p| LocalNeumann::new(p, d, elements, kgg_diag, &blocks, params))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut total = vec![0.0; d.n_interface()];
+        let mut offset = vec![0];
+        for w in blocks.windows(2) {
+            offset.push(offset.last().copied().unwrap_or(0) + (w[1] - w[0]).pow(2));
+        }
+        let block_of = block_of_index(&blocks);
+        let mut total = vec![0.0; *offset.last().expect("starts at 0")];
         for l in &locals {
-            for (&g, &w) in l.gamma.iter().zip(&l.weight) {
-                total[g as usize] += w;
+            for (lo, m, off) in l.groups() {
+                let b = block_of[l.gamma[lo] as usize];
+                for (t, w) in total[offset[b]..offset[b + 1]]
+                    .iter_mut()
+                    .zip(&l.weight[off..off + m * m])
+                {
+                    *t += w;
+                }
             }
         }
         exchange.sum(&mut total);
-        if let Some(g) = total.iter().position(|&c| !crate::kernels::positive(c)) {
-            return Err(DdError::Partition(format!(
-                "no element stiffens interface dof {}",
-                d.interface[g]
-            )));
+        for b in 0..blocks.len() - 1 {
+            let m = blocks[b + 1] - blocks[b];
+            if !dense_cholesky(&mut total[offset[b]..offset[b + 1]], m) {
+                return Err(DdError::Partition(format!(
+                    "the elements do not stiffen the group of interface dof {}",
+                    d.interface[blocks[b]]
+                )));
+            }
         }
         let mut locals = locals;
+        let mut column = Vec::new();
         for l in &mut locals {
-            for (&g, w) in l.gamma.iter().zip(l.weight.iter_mut()) {
-                *w /= total[g as usize];
+            let groups: Vec<_> = l.groups().collect();
+            for (lo, m, off) in groups {
+                let b = block_of[l.gamma[lo] as usize];
+                let t = &total[offset[b]..offset[b + 1]];
+                let w = &mut l.weight[off..off + m * m];
+                // D = T⁻¹ K⁽ˢ⁾ column by column; K⁽ˢ⁾ is symmetric, so column c is row c.
+                let ks = w.to_vec();
+                for c in 0..m {
+                    column.clear();
+                    column.extend_from_slice(&ks[c * m..(c + 1) * m]);
+                    dense_cholesky_solve(t, m, &mut column);
+                    for a in 0..m {
+                        w[a * m + c] = column[a];
+                    }
+                }
             }
         }
         Ok(Self {
@@ -173,6 +235,60 @@ impl Neumann {
             n_interface: d.n_interface(),
         })
     }
+}
+
+/// The groups of a [`LocalNeumann`]'s `Γ_s` from their starts: (position, size, offset
+/// of the weight).
+fn groups(block_start: &[usize]) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+    block_start.windows(2).scan(0, |off, w| {
+        let m = w[1] - w[0];
+        let item = (w[0], m, *off);
+        *off += m * m;
+        Some(item)
+    })
+}
+
+/// `out += D x` group by group (`Dᵀ x` with `transpose`), `D` the weights of
+/// [`LocalNeumann`] and `x`, `out` on its `Γ_s`.
+fn weigh(weight: &[f64], block_start: &[usize], x: &[f64], out: &mut [f64], transpose: bool) {
+    for (lo, m, off) in groups(block_start) {
+        let d = &weight[off..off + m * m];
+        for a in 0..m {
+            let mut s = 0.0;
+            for c in 0..m {
+                let dac = if transpose {
+                    d[c * m + a]
+                } else {
+                    d[a * m + c]
+                };
+                s += dac * x[lo + c];
+            }
+            out[lo + a] += s;
+        }
+    }
+}
+
+/// Where each group of interface dofs (a particle's dofs) starts in the interface, and
+/// its end: runs of equal [`Decomposition::group`].
+fn interface_blocks(d: &Decomposition) -> Vec<usize> {
+    let mut start = vec![0];
+    for g in 1..d.interface.len() {
+        let group = |k: usize| d.group[d.interface[k] as usize];
+        if group(g) != group(g - 1) {
+            start.push(g);
+        }
+    }
+    start.push(d.interface.len());
+    start
+}
+
+/// The block of every index of `starts` (block starts and the end).
+fn block_of_index(starts: &[usize]) -> Vec<usize> {
+    let mut of = vec![0; starts.last().copied().unwrap_or(0)];
+    for (b, w) in starts.windows(2).enumerate() {
+        of[w[0]..w[1]].fill(b);
+    }
+    of
 }
 
 impl Neumann {
@@ -212,8 +328,11 @@ impl Neumann {
             }
             for j in 0..modes {
                 let row = (p as usize * modes + j) * n_gamma;
-                for (k, &g) in l.gamma.iter().enumerate() {
-                    z[row + g as usize] = l.weight[k] * x[j * m + l.n_i + k];
+                let mut weighed = vec![0.0; l.gamma.len()];
+                let xj = &x[j * m + l.n_i..(j + 1) * m];
+                weigh(&l.weight, &l.block_start, xj, &mut weighed, false);
+                for (&g, &v) in l.gamma.iter().zip(&weighed) {
+                    z[row + g as usize] = v;
                 }
             }
         }
@@ -254,17 +373,105 @@ impl Precond for NeumannOp<'_> {
         z.fill(0.0);
         for l in self.parts.borrow_mut().iter_mut() {
             let n_i = l.n_i;
-            l.rhs[..n_i].fill(0.0);
             for (k, &g) in l.gamma.iter().enumerate() {
-                l.rhs[n_i + k] = l.weight[k] * r[g as usize];
+                l.gathered[k] = r[g as usize];
             }
+            l.rhs.fill(0.0);
+            weigh(
+                &l.weight,
+                &l.block_start,
+                &l.gathered,
+                &mut l.rhs[n_i..],
+                true,
+            );
             l.factor
                 .solve_in_place(&mut l.rhs)
                 .expect("the Neumann factor is never changed");
+            l.gathered.fill(0.0);
+            weigh(
+                &l.weight,
+                &l.block_start,
+                &l.rhs[n_i..],
+                &mut l.gathered,
+                false,
+            );
             for (k, &g) in l.gamma.iter().enumerate() {
-                z[g as usize] += l.weight[k] * l.rhs[n_i + k];
+                z[g as usize] += l.gathered[k];
             }
         }
         self.exchange.sum(z);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dd::SingleProcess;
+    use cholesky_updown::synthetic;
+
+    fn preconditioner(parts: usize) -> (Decomposition, Neumann) {
+        let net = synthetic::spring_network_2d(14, 11, 3);
+        let d = Decomposition::metis(&net.matrix, parts).unwrap();
+        let diag: Vec<f64> = d
+            .interface
+            .iter()
+            .map(|&x| net.matrix.get(x as usize, x as usize).unwrap_or(0.0))
+            .collect();
+        let held: Vec<u32> = (0..parts as u32).collect();
+        let params = UpdownParams::default();
+        let nn = Neumann::new(&held, &d, &net.elements, &diag, params, &SingleProcess).unwrap();
+        (d, nn)
+    }
+
+    #[test]
+    fn the_weights_of_a_group_sum_to_the_identity() {
+        let (d, nn) = preconditioner(3);
+        let blocks = interface_blocks(&d);
+        let block_of = block_of_index(&blocks);
+        let mut sum: Vec<Vec<f64>> = blocks
+            .windows(2)
+            .map(|w| vec![0.0; (w[1] - w[0]).pow(2)])
+            .collect();
+        let mut shared = 0;
+        for l in &nn.parts {
+            for (lo, m, off) in l.groups() {
+                let b = block_of[l.gamma[lo] as usize];
+                let w = &l.weight[off..off + m * m];
+                shared += usize::from(w.iter().any(|&v| v != 0.0 && v != 1.0));
+                sum[b].iter_mut().zip(w).for_each(|(s, v)| *s += v);
+            }
+        }
+        assert!(shared > 0, "no group is shared between parts");
+        for s in &sum {
+            let m = s.len().isqrt();
+            for a in 0..m {
+                for c in 0..m {
+                    let want = if a == c { 1.0 } else { 0.0 };
+                    assert!((s[a * m + c] - want).abs() < 1e-12, "{s:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_preconditioner_is_symmetric_and_positive_definite() {
+        let (_, mut nn) = preconditioner(4);
+        let n = nn.n_interface;
+        let op = NeumannOp {
+            parts: RefCell::new(&mut nn.parts),
+            exchange: &SingleProcess,
+        };
+        let x: Vec<f64> = (0..n).map(|i| ((i * 7) % 11) as f64 - 5.0).collect();
+        let y: Vec<f64> = (0..n).map(|i| ((i * 3) % 5) as f64 - 2.0).collect();
+        let (mut mx, mut my) = (vec![0.0; n], vec![0.0; n]);
+        op.apply(&x, &mut mx);
+        op.apply(&y, &mut my);
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let (xmy, ymx) = (dot(&x, &my), dot(&y, &mx));
+        assert!(
+            (xmy - ymx).abs() <= 1e-10 * xmy.abs().max(ymx.abs()),
+            "{xmy} {ymx}"
+        );
+        assert!(dot(&x, &mx) > 0.0 && dot(&y, &my) > 0.0);
     }
 }
