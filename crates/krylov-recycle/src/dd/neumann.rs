@@ -7,12 +7,14 @@
 //!
 //! with `S⁽ˢ⁾` the Schur complement on its interface dofs `Γ_s` of the part's own
 //! stiffness `K⁽ˢ⁾ = Σ_{e ∈ s} K_e` (its elements only, so `Σ_s K⁽ˢ⁾ = K`), `D_s` the
-//! block stiffness weights `K_pp⁻¹ K⁽ˢ⁾_pp` on the dofs of each interface group `p` (a
-//! particle: its 3 or 6 dofs; `Σ_s D_s = I`; a part that touches a particle only
-//! through a nearly degenerate beam barely counts), the simplest of the "deluxe"
-//! scalings, which weigh by the parts' stiffness rather than by their number, and
-//! `ε Δ_s` (`ε` = `1e-6` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift
-//! that makes the local problem of a floating part (one without supports) non-singular. A floating
+//! block weights `(Σ_j S̃⁽ʲ⁾_pp)⁻¹ S̃⁽ˢ⁾_pp` on the dofs of each interface group `p` (a
+//! particle: its 3 or 6 dofs; `Σ_s D_s = I`), with `S̃⁽ˢ⁾_pp = K⁽ˢ⁾_pp − K_pN K_NN⁻¹
+//! K_Np` the part's stiffness at `p` condensed on the interior dofs `N` of the part
+//! coupled to `p`: an economic form of deluxe scaling (Dohrmann & Widlund), which
+//! weighs each part by its Schur complement on the whole glob, so that a part touching
+//! a particle only through a nearly degenerate beam barely counts, and `ε Δ_s` (`ε` =
+//! `1e-6` times the diagonal of the assembled `K_ΓΓ` on `Γ_s`) the shift that makes the
+//! local problem of a floating part (one without supports) non-singular. A floating
 //! part's rigid-body modes then give `M⁻¹S` large eigenvalues. Balancing
 //! Neumann–Neumann removes them with a coarse problem on those modes; here they are
 //! found without coordinates, as the vectors each part's shifted inverse amplifies most
@@ -45,8 +47,8 @@ use crate::srks::{dense_cholesky, dense_cholesky_solve};
 
 /// Shift of each part's Neumann matrix on its interface dofs, relative to the diagonal
 /// of the assembled `K_ΓΓ`. On PB 16³, 4 parts, the first 50 systems (first / median
-/// later interface iterations, with the per-dof weights `K⁽ˢ⁾_gg / K_gg`): 99 / 22 for 1e-1, 63 / 16 for 1e-2, 36 / 17 for 1e-4,
-/// 33 / 15 for 1e-6 and 1e-8; 1e-10 leaves a floating part's matrix too close to
+/// later interface iterations, with the per-dof weights `K⁽ˢ⁾_gg / K_gg`): 99 / 22 for
+/// 1e-1, 63 / 16 for 1e-2, 36 / 17 for 1e-4, 33 / 15 for 1e-6 and 1e-8; 1e-10 leaves a floating part's matrix too close to
 /// singular to factor. With weights by multiplicity instead of stiffness, and the shift
 /// relative to each part's own diagonal, CG stagnated on PB 8³.
 pub(super) const NEUMANN_SHIFT: f64 = 1e-6;
@@ -60,8 +62,8 @@ pub(super) struct LocalNeumann {
     gamma: Vec<u32>,
     /// Where each group starts in `gamma`, and the end.
     block_start: Vec<usize>,
-    /// Per group, row-major: `K⁽ˢ⁾` on the group's dofs, then (after [`Neumann::new`])
-    /// the weight `D_s = K_gg⁻¹ K⁽ˢ⁾_gg`.
+    /// Per group `p`, row-major: `S̃⁽ˢ⁾_pp` ([`condense_on_neighbours`]), then (after
+    /// [`Neumann::new`]) the weight `D_s = (Σ_j S̃⁽ʲ⁾_pp)⁻¹ S̃⁽ˢ⁾_pp`.
     weight: Vec<f64>,
     factor: UpdatableCholesky,
     rhs: Vec<f64>,
@@ -135,6 +137,7 @@ impl LocalNeumann {
             trip.push((n_i + k, n_i + k, NEUMANN_SHIFT * kgg_diag[g as usize]));
         }
         let kn = CsrMatrix::from_triplets(m, m, &trip);
+        condense_on_neighbours(&kn, n_i, &block_start, &mut weight);
         let gamma_len = gamma.len();
         let factor = UpdatableCholesky::with_params(&kn, params)
             .map_err(|e| DdError::Factor { part, source: e })?;
@@ -218,7 +221,7 @@ impl Neumann {
                 let b = block_of[l.gamma[lo] as usize];
                 let t = &total[offset[b]..offset[b + 1]];
                 let w = &mut l.weight[off..off + m * m];
-                // D = T⁻¹ K⁽ˢ⁾ column by column; K⁽ˢ⁾ is symmetric, so column c is row c.
+                // D = T⁻¹ S̃ column by column; S̃ is symmetric, so column c is row c.
                 let ks = w.to_vec();
                 for c in 0..m {
                     column.clear();
@@ -264,6 +267,58 @@ fn weigh(weight: &[f64], block_start: &[usize], x: &[f64], out: &mut [f64], tran
                 s += dac * x[lo + c];
             }
             out[lo + a] += s;
+        }
+    }
+}
+
+/// Replaces each group's `K⁽ˢ⁾_pp` in `weight` by its Schur complement after eliminating
+/// the interior dofs `N` of the part coupled to it, the others held fixed:
+/// `K_pp − K_pN K_NN⁻¹ K_Np` (a one-layer patch of the part's Schur complement on `p`).
+fn condense_on_neighbours(kn: &CsrMatrix, n_i: usize, block_start: &[usize], weight: &mut [f64]) {
+    let mut pos = vec![usize::MAX; n_i];
+    let mut nbr: Vec<usize> = Vec::new();
+    for (lo, m, off) in groups(block_start) {
+        nbr.clear();
+        for a in 0..m {
+            let (cols, _) = kn.row(n_i + lo + a);
+            nbr.extend(cols.iter().map(|&c| c as usize).filter(|&c| c < n_i));
+        }
+        nbr.sort_unstable();
+        nbr.dedup();
+        let q = nbr.len();
+        if q == 0 {
+            continue;
+        }
+        for (k, &c) in nbr.iter().enumerate() {
+            pos[c] = k;
+        }
+        let mut knn = vec![0.0; q * q];
+        let mut knp = vec![0.0; m * q];
+        for (k, &c) in nbr.iter().enumerate() {
+            let (cols, vals) = kn.row(c);
+            for (&j, &v) in cols.iter().zip(vals) {
+                let j = j as usize;
+                if j < n_i && pos[j] != usize::MAX {
+                    knn[k * q + pos[j]] = v;
+                } else if j >= n_i + lo && j < n_i + lo + m {
+                    knp[(j - n_i - lo) * q + k] = v;
+                }
+            }
+        }
+        for &c in &nbr {
+            pos[c] = usize::MAX;
+        }
+        if !dense_cholesky(&mut knn, q) {
+            continue;
+        }
+        let w = &mut weight[off..off + m * m];
+        for a in 0..m {
+            let mut x = knp[a * q..(a + 1) * q].to_vec();
+            dense_cholesky_solve(&knn, q, &mut x);
+            for c in 0..m {
+                let y = &knp[c * q..(c + 1) * q];
+                w[c * m + a] -= y.iter().zip(&x).map(|(p, q)| p * q).sum::<f64>();
+            }
         }
     }
 }
@@ -473,5 +528,58 @@ mod tests {
             "{xmy} {ymx}"
         );
         assert!(dot(&x, &mx) > 0.0 && dot(&y, &my) > 0.0);
+    }
+
+    #[test]
+    fn a_group_is_condensed_on_its_interior_neighbours_only() {
+        // Interior dofs 0..4 (a chain 0–1–2–3), the group of dofs 4, 5 coupled to 2 and 3.
+        let trip = [
+            (0, 0, 4.0),
+            (0, 1, -1.0),
+            (1, 1, 4.0),
+            (1, 2, -1.0),
+            (2, 2, 4.0),
+            (2, 3, -1.0),
+            (3, 3, 5.0),
+            (2, 4, -1.5),
+            (3, 5, -2.0),
+            (3, 4, 0.5),
+            (4, 4, 6.0),
+            (4, 5, 1.0),
+            (5, 5, 7.0),
+        ];
+        let mut sym = Vec::new();
+        for &(i, j, v) in &trip {
+            sym.push((i, j, v));
+            if i != j {
+                sym.push((j, i, v));
+            }
+        }
+        let kn = CsrMatrix::from_triplets(6, 6, &sym);
+        let dense = |i: usize, j: usize| kn.get(i, j).unwrap_or(0.0);
+        let mut weight: Vec<f64> = (4..6)
+            .flat_map(|a| (4..6).map(move |c| (a, c)))
+            .map(|(a, c)| dense(a, c))
+            .collect();
+        condense_on_neighbours(&kn, 4, &[0, 2], &mut weight);
+        // Eliminate dofs 2 and 3 (dofs 0, 1 are not coupled to the group) by Gauss.
+        let mut a = [[0.0; 4]; 4];
+        for (r, &i) in [2, 3, 4, 5].iter().enumerate() {
+            for (c, &j) in [2, 3, 4, 5].iter().enumerate() {
+                a[r][c] = dense(i, j);
+            }
+        }
+        for k in 0..2 {
+            for r in k + 1..4 {
+                let l = a[r][k] / a[k][k];
+                for c in k..4 {
+                    a[r][c] -= l * a[k][c];
+                }
+            }
+        }
+        let want = [a[2][2], a[2][3], a[3][2], a[3][3]];
+        for (w, v) in weight.iter().zip(want) {
+            assert!((w - v).abs() < 1e-13, "{weight:?} against {want:?}");
+        }
     }
 }
