@@ -13,7 +13,8 @@
 //!   box outline and coloured by the step at which they broke, with a colour bar.
 //! - [`crack_pictures`]: what `crack plot` draws of its first file: `crack.png` and, in 3D,
 //!   `crack-cut-z.png` and `crack-cut-x.png`, the traces of the broken facets in the
-//!   mid-planes z = middle and x = middle of the box, coloured the same way.
+//!   planes z = const and x = const through the median of the broken facets' centroids
+//!   along that axis, coloured the same way.
 //! - [`delta_sweep`]: Ritz vectors kept, total iterations and time against the Ritz
 //!   threshold δ, with PCG's as a reference (Figs 8 and 10).
 //! - [`ensemble_figures`]: what `crack plot --ensemble` draws ([`ensemble`]): the band of
@@ -537,15 +538,16 @@ pub fn delta_sweep(
 pub const CRACK_3D_SIZE: (u32, u32) = (1100, 900);
 
 /// The files [`crack_pictures`] writes for a 3D result file, besides `crack.png`: the cuts
-/// at mid-height (z) and mid-width (x).
+/// across z and across x, each through the median of the broken facets along its axis.
 pub const CUT_FILES: [(&str, usize); 2] = [("crack-cut-z.png", 2), ("crack-cut-x.png", 0)];
 
 /// Draws the crack pictures of the result file `result` into `out_dir` (created if missing)
 /// and returns the files written:
 ///
 /// - `crack.png`, see [`crack_picture`];
-/// - 3D only, `crack-cut-z.png` and `crack-cut-x.png`: the plane z = middle of the box (resp.
-///   x = middle), with the trace of every broken facet that crosses it (a segment, or the
+/// - 3D only, `crack-cut-z.png` and `crack-cut-x.png`: the plane z = the median of the
+///   broken facets' centroids along z (resp. x; the middle of the box without broken
+///   facets), with the trace of every broken facet that crosses it (a segment, or the
 ///   whole facet when it lies in the plane), coloured by break step as in `crack.png`, and
 ///   the box's section.
 ///
@@ -879,10 +881,14 @@ impl Crack {
         root.present().map_err(|e| err(&e))
     }
 
-    /// The cut picture in the plane `x[axis] = middle of the box`.
+    /// The cut picture in the plane `x[axis] = ` [`cut_position`] of the broken facets.
     fn draw_cut(&self, png: &Path, axis: usize) -> Result<(), PlotError> {
         let err = draw_err(png);
-        let at = self.lo[axis] + 0.5 * self.size[axis];
+        let centroids = self
+            .facets
+            .iter()
+            .map(|(_, polygon)| crate::facets::area_centroid(polygon).1[axis]);
+        let at = cut_position(centroids, self.lo[axis] + 0.5 * self.size[axis]);
         let (u, v) = match axis {
             0 => (1, 2),
             1 => (0, 2),
@@ -1006,6 +1012,24 @@ impl Crack {
         });
         chart.draw_series(bands).map_err(|e| err(&e))?;
         Ok(())
+    }
+}
+
+/// Where a cut plane is placed along its axis: the median of the broken facets'
+/// centroids there (the plane through the densest part of a crack across that axis, which
+/// the middle of the box misses when the crack forms off-centre), or `middle` without
+/// broken facets.
+fn cut_position(centroids: impl Iterator<Item = f64>, middle: f64) -> f64 {
+    let mut at: Vec<f64> = centroids.filter(|c| c.is_finite()).collect();
+    if at.is_empty() {
+        return middle;
+    }
+    at.sort_by(f64::total_cmp);
+    let k = at.len() / 2;
+    if at.len() % 2 == 1 {
+        at[k]
+    } else {
+        0.5 * (at[k - 1] + at[k])
     }
 }
 
@@ -1164,6 +1188,19 @@ mod tests {
         let (a, b) = ([0.3, -2.0, 5.0], [1.5, 0.25, -1.0]);
         let (pa, pb, pab) = (v.project(a), v.project(b), v.project([1.8, -1.75, 4.0]));
         assert!((0..3).all(|k| (pa[k] + pb[k] - pab[k]).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_cut_goes_through_the_median_of_the_broken_facets() {
+        assert_eq!(
+            cut_position([3.0, 1.0, 2.0, 9.0, 8.5].into_iter(), 5.0),
+            3.0
+        );
+        assert_eq!(
+            cut_position([4.0, 1.0, f64::NAN, 2.0, 3.0].into_iter(), 5.0),
+            2.5
+        );
+        assert_eq!(cut_position(std::iter::empty(), 5.0), 5.0);
     }
 
     #[test]
