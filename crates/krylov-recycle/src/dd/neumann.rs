@@ -49,8 +49,9 @@ use crate::srks::{dense_cholesky, dense_cholesky_solve};
 /// of the assembled `K_ΓΓ`. On PB 16³, 4 parts, the first 50 systems (first / median
 /// later interface iterations, with the per-dof weights `K⁽ˢ⁾_gg / K_gg`): 99 / 22 for
 /// 1e-1, 63 / 16 for 1e-2, 36 / 17 for 1e-4, 33 / 15 for 1e-6 and 1e-8; 1e-10 leaves a
-/// floating part's matrix too close to singular to factor. With weights by multiplicity instead of stiffness, and the shift
-/// relative to each part's own diagonal, CG stagnated on PB 8³.
+/// floating part's matrix too close to singular to factor. With weights by multiplicity
+/// instead of stiffness, and the shift relative to each part's own diagonal, CG
+/// stagnated on PB 8³.
 pub(super) const NEUMANN_SHIFT: f64 = 1e-6;
 
 /// One part's factored Neumann matrix.
