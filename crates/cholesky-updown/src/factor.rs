@@ -227,7 +227,10 @@ pub struct UpdatableCholesky {
     perm_fwd: Vec<usize>,
     perm_inv: Vec<usize>,
     ordering_used: FillOrdering,
-    numeric_work: Option<numeric::Workspace>,
+    /// Whether the symbolic structure above is that of the last analysed matrix (the
+    /// numeric factorisation's workspace is sized from it on each factorisation and
+    /// released after, so that the factors of many parts do not each keep one).
+    analysed: bool,
     scratch: kernel::Scratch,
     pub(crate) work: solve::Work,
     valid: bool,
@@ -401,7 +404,7 @@ impl UpdatableCholesky {
             perm_fwd: Vec::new(),
             perm_inv: Vec::new(),
             ordering_used: params.ordering,
-            numeric_work: None,
+            analysed: false,
             scratch: kernel::Scratch::default(),
             work: solve::Work::default(),
             valid: false,
@@ -425,7 +428,7 @@ impl UpdatableCholesky {
     ) -> Result<(), UpdownError> {
         self.valid = false;
         self.values = Vec::new();
-        self.numeric_work = None;
+        self.analysed = false;
         let a = {
             let col_ptr = &k.row_ptr;
             let row_idx: Vec<usize> = k.col_idx.iter().map(|&c| c as usize).collect();
@@ -452,12 +455,7 @@ impl UpdatableCholesky {
         self.layout = kernel::Layout::new(&self.supernodes).map_err(UpdownError::Faer)?;
         self.descendants = Descendants::new(&self.supernodes, &self.layout.super_of);
         self.values = zeroed(self.supernodes.len_val(), "the factor's values")?;
-        let work = numeric::Workspace::new(&self.supernodes, &self.descendants, self.par())
-            .map_err(|bytes| UpdownError::OutOfMemory {
-                bytes,
-                what: "the factorisation's workspace",
-            })?;
-        self.numeric_work = Some(work);
+        self.analysed = true;
         self.scratch.w.clear();
         self.work = solve::Work::new(&self.supernodes, &self.layout, self.params.threads);
         Ok(())
@@ -479,8 +477,17 @@ impl UpdatableCholesky {
         if k.nrows != self.n {
             return Ok(false);
         }
+        if !self.analysed {
+            return Err(UpdownError::NoFactor);
+        }
         let par = self.par();
-        let work = self.numeric_work.as_mut().ok_or(UpdownError::NoFactor)?;
+        let mut work =
+            numeric::Workspace::new(&self.supernodes, &self.descendants, par).map_err(|bytes| {
+                UpdownError::OutOfMemory {
+                    bytes,
+                    what: "the factorisation's workspace",
+                }
+            })?;
         let (sn, desc, fwd, inv, values) = (
             &self.supernodes,
             &self.descendants,
@@ -489,7 +496,7 @@ impl UpdatableCholesky {
             &mut self.values,
         );
         let res = in_pool(self.pool.as_ref(), || {
-            numeric::factorize(sn, desc, k, fwd, inv, values, par, work)
+            numeric::factorize(sn, desc, k, fwd, inv, values, par, &mut work)
         });
         match res {
             Ok(()) => {}
@@ -544,7 +551,7 @@ impl UpdatableCholesky {
     /// a refactor succeeds.
     pub fn refactor(&mut self, k: &CsrMatrix) -> Result<(), UpdownError> {
         validate(k)?;
-        if self.numeric_work.is_some() && self.try_numeric(k)? {
+        if self.analysed && self.try_numeric(k)? {
             return Ok(());
         }
         let t0 = Instant::now();

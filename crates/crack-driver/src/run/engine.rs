@@ -7,7 +7,7 @@
 use std::rc::Rc;
 
 use krylov_recycle::cholesky_updown::ordering::Analysis;
-use krylov_recycle::dd::{DdSolver, DdStats, Decomposition, Exchange};
+use krylov_recycle::dd::{DdSolver, DdStats, Decomposition, Exchange, Place};
 use krylov_recycle::{
     Certificate, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
 };
@@ -141,7 +141,8 @@ fn sequence_matrix(k: Option<&CsrMatrix>) -> &CsrMatrix {
 
 /// The decomposed solver of `K⁰` on this rank: METIS parts of the particle graph, the
 /// rows of the particles of this rank's parts assembled (no rank holds the whole `K`),
-/// and the bonds touching them as the elements of Neumann–Neumann.
+/// and the bonds of those particles that touch the interface as the elements of
+/// Neumann–Neumann (the only ones its local matrices do not take from `K`'s rows).
 fn decomposed_solver(
     params: Params,
     setup: DecomposedSetup,
@@ -179,7 +180,11 @@ fn decomposed_solver(
             e.block.iter_mut().for_each(|x| *x = -*x);
             e
         })
-        .filter(|e| !e.dofs.is_empty())
+        .filter(|e| {
+            e.dofs
+                .iter()
+                .any(|&x| matches!(d.place[x as usize], Place::Interface { .. }))
+        })
         .collect();
     let dd = DdSolver::new(&k_rows, d, Some(&elements), Box::new(exchange), params)
         .map_err(DriverError::decomposed("setting up the decomposed solver"))?;

@@ -42,6 +42,7 @@ use cholesky_updown::{CsrMatrix, SymBlock, UpdatableCholesky, UpdownParams};
 use super::DdError;
 use super::decomposition::{Decomposition, Place};
 use super::exchange::Exchange;
+use super::subdomain::Subdomain;
 use crate::op::Precond;
 use crate::srks::{dense_cholesky, dense_cholesky_solve};
 
@@ -73,83 +74,32 @@ pub(super) struct LocalNeumann {
 }
 
 impl LocalNeumann {
-    /// The Neumann matrix of part `part` from the elements assigned to it; `blocks`
+    /// The factored Neumann matrix of the part of `sub` ([`neumann_matrix`]); `blocks`
     /// holds where each group of interface dofs starts ([`interface_blocks`]).
     pub fn new(
-        part: u32,
+        sub: &Subdomain,
         d: &Decomposition,
         elements: &[SymBlock],
         kgg_diag: &[f64],
         blocks: &[usize],
         params: UpdownParams,
     ) -> Result<Self, DdError> {
-        let n_i = d.interiors[part as usize].len();
-        let block_of = block_of_index(blocks);
-        let mine: Vec<&SymBlock> = elements
-            .iter()
-            .filter(|e| d.part_of(&e.dofs).ok() == Some(part))
-            .collect();
-        let mut touched = vec![false; blocks.len() - 1];
-        for e in &mine {
-            for &x in &e.dofs {
-                if let Place::Interface { index } = d.place[x as usize] {
-                    touched[block_of[index as usize]] = true;
-                }
-            }
-        }
-        let mut local_of_gamma = vec![u32::MAX; d.n_interface()];
-        let mut gamma = Vec::new();
-        let mut block_start = vec![0];
-        let mut weight_start = vec![0];
-        for (b, _) in touched.iter().enumerate().filter(|(_, t)| **t) {
-            for g in blocks[b]..blocks[b + 1] {
-                local_of_gamma[g] = (n_i + gamma.len()) as u32;
-                gamma.push(g as u32);
-            }
-            block_start.push(gamma.len());
-            let m = blocks[b + 1] - blocks[b];
-            weight_start.push(weight_start.last().copied().unwrap_or(0) + m * m);
-        }
-        let local = |x: u32| match d.place[x as usize] {
-            Place::Interior { index, .. } => index as usize,
-            Place::Interface { index } => local_of_gamma[index as usize] as usize,
-        };
-        let local_block = block_of_index(&block_start);
-        let m = n_i + gamma.len();
-        let mut trip = Vec::new();
-        let mut weight = vec![0.0; *weight_start.last().expect("starts at 0")];
-        for e in &mine {
-            let k = e.dofs.len();
-            for (a, &x) in e.dofs.iter().enumerate() {
-                let la = local(x);
-                for (c, &y) in e.dofs.iter().enumerate() {
-                    let lc = local(y);
-                    let v = e.block[a * k + c];
-                    trip.push((la, lc, v));
-                    if la >= n_i && lc >= n_i && local_block[la - n_i] == local_block[lc - n_i] {
-                        let j = local_block[la - n_i];
-                        let (lo, w) = (block_start[j], block_start[j + 1] - block_start[j]);
-                        weight[weight_start[j] + (la - n_i - lo) * w + (lc - n_i - lo)] += v;
-                    }
-                }
-            }
-        }
-        for (k, &g) in gamma.iter().enumerate() {
-            trip.push((n_i + k, n_i + k, NEUMANN_SHIFT * kgg_diag[g as usize]));
-        }
-        let kn = CsrMatrix::from_triplets(m, m, &trip);
+        let (kn, gamma, block_start, mut weight) =
+            neumann_matrix(sub, d, elements, kgg_diag, blocks)?;
+        let n_i = sub.n_interior();
         condense_on_neighbours(&kn, n_i, &block_start, &mut weight);
-        let gamma_len = gamma.len();
-        let factor = UpdatableCholesky::with_params(&kn, params)
-            .map_err(|e| DdError::Factor { part, source: e })?;
+        let factor = UpdatableCholesky::with_params(&kn, params).map_err(|e| DdError::Factor {
+            part: sub.part,
+            source: e,
+        })?;
         Ok(Self {
             n_i,
+            rhs: vec![0.0; kn.nrows],
+            gathered: vec![0.0; gamma.len()],
             gamma,
             block_start,
             weight,
             factor,
-            rhs: vec![0.0; m],
-            gathered: vec![0.0; gamma_len],
         })
     }
 
@@ -164,6 +114,138 @@ impl LocalNeumann {
     }
 }
 
+/// The Neumann matrix `K⁽ˢ⁾ + ε Δ_s` of the part of `sub` on its interior then `Γ_s`
+/// (the groups its elements touch, whole, in increasing order), with `Γ_s`, where each
+/// group starts in it, and per group the block `K⁽ˢ⁾_pp` (row-major, one after the
+/// other). The interior rows are those of `K` (`K_II`, `K_IΓ` of `sub`: every element
+/// at an interior dof is the part's); only the part's share of `K_ΓΓ` is assembled
+/// from its elements, so the elements away from the interface are not read.
+///
+/// # Errors
+/// [`DdError::Partition`] when `K_IΓ` couples to an interface dof that no element of
+/// the part touches (`elements` do not sum to `K`).
+#[allow(clippy::type_complexity)]
+fn neumann_matrix(
+    sub: &Subdomain,
+    d: &Decomposition,
+    elements: &[SymBlock],
+    kgg_diag: &[f64],
+    blocks: &[usize],
+) -> Result<(CsrMatrix, Vec<u32>, Vec<usize>, Vec<f64>), DdError> {
+    let (part, n_i) = (sub.part, sub.n_interior());
+    let block_of = block_of_index(blocks);
+    let on_interface = |e: &SymBlock| {
+        e.dofs
+            .iter()
+            .any(|&x| matches!(d.place[x as usize], Place::Interface { .. }))
+    };
+    let mine: Vec<&SymBlock> = elements
+        .iter()
+        .filter(|e| on_interface(e) && d.part_of(&e.dofs).ok() == Some(part))
+        .collect();
+    let mut touched = vec![false; blocks.len() - 1];
+    for e in &mine {
+        for &x in &e.dofs {
+            if let Place::Interface { index } = d.place[x as usize] {
+                touched[block_of[index as usize]] = true;
+            }
+        }
+    }
+    let mut local_of_gamma = vec![u32::MAX; d.n_interface()];
+    let mut gamma = Vec::new();
+    let mut block_start = vec![0];
+    let mut weight_start = vec![0];
+    for (b, _) in touched.iter().enumerate().filter(|(_, t)| **t) {
+        for g in blocks[b]..blocks[b + 1] {
+            local_of_gamma[g] = gamma.len() as u32;
+            gamma.push(g as u32);
+        }
+        block_start.push(gamma.len());
+        let m = blocks[b + 1] - blocks[b];
+        weight_start.push(weight_start.last().copied().unwrap_or(0) + m * m);
+    }
+    let local_block = block_of_index(&block_start);
+    let mut weight = vec![0.0; *weight_start.last().expect("starts at 0")];
+    // Rows and columns of Γ_s, numbered from 0: K_ΓI, K_IΓ, and the share of K_ΓΓ.
+    let mut trip = Vec::new();
+    for r in 0..n_i {
+        let (cols, vals) = sub.kig.row(r);
+        for (&j, &v) in cols.iter().zip(vals) {
+            let g = local_of_gamma[j as usize];
+            if g == u32::MAX {
+                return Err(DdError::Partition(format!(
+                    "part {part}: interface dof {} is coupled to the interior but no element \
+                     of the part touches it",
+                    d.interface[j as usize]
+                )));
+            }
+            trip.push((g as usize, r, v));
+        }
+    }
+    for e in &mine {
+        let k = e.dofs.len();
+        for (a, &x) in e.dofs.iter().enumerate() {
+            let Place::Interface { index: gx } = d.place[x as usize] else {
+                continue;
+            };
+            let la = local_of_gamma[gx as usize] as usize;
+            for (c, &y) in e.dofs.iter().enumerate() {
+                let Place::Interface { index: gy } = d.place[y as usize] else {
+                    continue;
+                };
+                let lc = local_of_gamma[gy as usize] as usize;
+                let v = e.block[a * k + c];
+                trip.push((la, n_i + lc, v));
+                if local_block[la] == local_block[lc] {
+                    let j = local_block[la];
+                    let (lo, w) = (block_start[j], block_start[j + 1] - block_start[j]);
+                    weight[weight_start[j] + (la - lo) * w + (lc - lo)] += v;
+                }
+            }
+        }
+    }
+    for (k, &g) in gamma.iter().enumerate() {
+        trip.push((k, n_i + k, NEUMANN_SHIFT * kgg_diag[g as usize]));
+    }
+    let m = n_i + gamma.len();
+    let gg = CsrMatrix::from_triplets(gamma.len(), m, &trip);
+    drop(trip);
+    let (kii, kig) = (&sub.kii, &sub.kig);
+    let nnz = kii.nnz() + kig.nnz() + gg.nnz();
+    let mut kn = CsrMatrix {
+        nrows: m,
+        ncols: m,
+        row_ptr: Vec::with_capacity(m + 1),
+        col_idx: Vec::with_capacity(nnz),
+        values: Vec::with_capacity(nnz),
+    };
+    kn.row_ptr.push(0);
+    let mut row = Vec::new();
+    for r in 0..n_i {
+        let (cols, vals) = kii.row(r);
+        kn.col_idx.extend_from_slice(cols);
+        kn.values.extend_from_slice(vals);
+        let (cols, vals) = kig.row(r);
+        row.clear();
+        row.extend(
+            cols.iter()
+                .zip(vals)
+                .map(|(&j, &v)| (n_i as u32 + local_of_gamma[j as usize], v)),
+        );
+        row.sort_unstable_by_key(|&(j, _)| j);
+        kn.col_idx.extend(row.iter().map(|&(j, _)| j));
+        kn.values.extend(row.iter().map(|&(_, v)| v));
+        kn.row_ptr.push(kn.col_idx.len());
+    }
+    for k in 0..gamma.len() {
+        let (cols, vals) = gg.row(k);
+        kn.col_idx.extend_from_slice(cols);
+        kn.values.extend_from_slice(vals);
+        kn.row_ptr.push(kn.col_idx.len());
+    }
+    Ok((kn, gamma, block_start, weight))
+}
+
 /// The parts' Neumann factors and the multiplicity scaling, applied with one sum over
 /// the ranks.
 #[derive(Debug)]
@@ -173,9 +255,10 @@ pub(super) struct Neumann {
 }
 
 impl Neumann {
-    /// The preconditioner of the parts held here (`parts`) from the elements of `K⁰`.
+    /// The preconditioner of the parts held here (`subs`) from the elements of `K⁰`
+    /// (only those touching the interface are read).
     pub fn new(
-        parts: &[u32],
+        subs: &[Subdomain],
         d: &Decomposition,
         elements: &[SymBlock],
         kgg_diag: &[f64],
@@ -183,9 +266,9 @@ impl Neumann {
         exchange: &dyn Exchange,
     ) -> Result<Self, DdError> {
         let blocks = interface_blocks(d);
-        let locals = parts
+        let locals = subs
             .iter()
-            .map(|&p| LocalNeumann::new(p, d, elements, kgg_diag, &blocks, params))
+            .map(|s| LocalNeumann::new(s, d, elements, kgg_diag, &blocks, params))
             .collect::<Result<Vec<_>, _>>()?;
         let mut offset = vec![0];
         for w in blocks.windows(2) {
@@ -463,6 +546,7 @@ impl Precond for NeumannOp<'_> {
 mod tests {
     use super::*;
     use crate::dd::SingleProcess;
+    use crate::dd::solver::select_rows;
     use cholesky_updown::synthetic;
 
     fn preconditioner(parts: usize) -> (Decomposition, Neumann) {
@@ -473,10 +557,75 @@ mod tests {
             .iter()
             .map(|&x| net.matrix.get(x as usize, x as usize).unwrap_or(0.0))
             .collect();
-        let held: Vec<u32> = (0..parts as u32).collect();
         let params = UpdownParams::default();
-        let nn = Neumann::new(&held, &d, &net.elements, &diag, params, &SingleProcess).unwrap();
+        let subs = subdomains(&net.matrix, &d);
+        let nn = Neumann::new(&subs, &d, &net.elements, &diag, params, &SingleProcess).unwrap();
         (d, nn)
+    }
+
+    fn subdomains(k: &CsrMatrix, d: &Decomposition) -> Vec<Subdomain> {
+        (0..d.parts)
+            .map(|p| {
+                let interior = d.interiors[p].clone();
+                let rows = select_rows(k, &interior);
+                let params = UpdownParams::default();
+                Subdomain::new(p as u32, interior, &rows, &d.place, d.n_interface(), params)
+                    .unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_neumann_matrix_is_the_sum_of_the_parts_elements_and_the_shift() {
+        let net = synthetic::spring_network_2d(13, 10, 5);
+        let d = Decomposition::metis(&net.matrix, 3).unwrap();
+        let diag: Vec<f64> = d
+            .interface
+            .iter()
+            .map(|&x| net.matrix.get(x as usize, x as usize).unwrap())
+            .collect();
+        let blocks = interface_blocks(&d);
+        for sub in subdomains(&net.matrix, &d) {
+            let (kn, gamma, _, _) =
+                neumann_matrix(&sub, &d, &net.elements, &diag, &blocks).unwrap();
+            let n_i = sub.n_interior();
+            let mut local = vec![usize::MAX; net.matrix.nrows];
+            for (r, &x) in sub.interior.iter().enumerate() {
+                local[x as usize] = r;
+            }
+            for (k, &g) in gamma.iter().enumerate() {
+                local[d.interface[g as usize] as usize] = n_i + k;
+            }
+            let m = kn.nrows;
+            let mut want = vec![0.0; m * m];
+            for e in net
+                .elements
+                .iter()
+                .filter(|e| d.part_of(&e.dofs).ok() == Some(sub.part))
+            {
+                let q = e.dofs.len();
+                for (a, &x) in e.dofs.iter().enumerate() {
+                    for (c, &y) in e.dofs.iter().enumerate() {
+                        want[local[x as usize] * m + local[y as usize]] += e.block[a * q + c];
+                    }
+                }
+            }
+            for (k, &g) in gamma.iter().enumerate() {
+                want[(n_i + k) * (m + 1)] += NEUMANN_SHIFT * diag[g as usize];
+            }
+            let scale = want.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            for i in 0..m {
+                for j in 0..m {
+                    let got = kn.get(i, j).unwrap_or(0.0);
+                    assert!(
+                        (got - want[i * m + j]).abs() <= 1e-13 * scale,
+                        "part {}: entry ({i}, {j}) is {got}, the elements sum to {}",
+                        sub.part,
+                        want[i * m + j]
+                    );
+                }
+            }
+        }
     }
 
     #[test]

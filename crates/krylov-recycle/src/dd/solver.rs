@@ -339,7 +339,7 @@ impl DdSolver {
                 let parts: Vec<u32> = subs.iter().map(|s| s.part).collect();
                 let diag = rows.diagonal(exchange.as_ref());
                 let mut nn = Neumann::new(
-                    &parts,
+                    &subs,
                     &decomposition,
                     elements,
                     &diag,
@@ -1027,7 +1027,7 @@ fn eigen_terms(block: &[f64], m: usize) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// The rows `dofs` of `k` (global columns), as a matrix of `dofs.len()` rows.
-fn select_rows(k: &CsrMatrix, dofs: &[u32]) -> CsrMatrix {
+pub(super) fn select_rows(k: &CsrMatrix, dofs: &[u32]) -> CsrMatrix {
     let mut row_ptr = Vec::with_capacity(dofs.len() + 1);
     row_ptr.push(0);
     let mut col_idx = Vec::new();
