@@ -35,12 +35,12 @@ N0 = 384_000            # dofs of PB 40³
 F0 = 387.3e6            # interior factor entries, all 4 parts
 NN0 = 442.6e6           # Neumann factor entries, all 4 parts
 G0 = 22_767             # interface dofs
-IT0 = 6                 # median iterations of a later system
+IT0 = 7                 # median iterations of a later system (first 100 systems)
 RITZ = 40               # Ritz vectors kept on top of the 6 p coarse vectors (bound)
 Q = 6                   # rank of a 3D beam's stiffness: solves per explicit update
 SUMS = 3                # interface sums per iteration
 C0 = 0.3                # s per system outside the solves (criterion, residual, file)
-IMBALANCE = 1.3         # largest part over the mean (PB 16³, 4 parts: 1.81 / 1.39 M)
+IMBALANCE = 1.12        # largest part's factors over the mean (PB 40³, 4 parts: 233 / 208 M)
 
 # Fitted on PB 16³ (2, 4, 8 parts), 24³ and 40³ (4 parts):
 F_N_EXP = 1.5           # factor entries ∝ n^1.5 at fixed p (16³→24³ 1.58, 24³→40³ 1.52)

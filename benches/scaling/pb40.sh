@@ -3,7 +3,7 @@
 # paper's size". Needs `cargo build --release -p crack-driver --features mpi`. Loopback only.
 set -euo pipefail
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
-N=${N:-20}
+N=${N:-100}
 for r in ${RANKS:-1 2 4}; do
     mpirun --mca btl self,vader --mca oob_tcp_if_include lo --oversubscribe -np "$r" \
         /usr/bin/time -f "%M KB %e s" target/release/crack run --problem pb --max-steps "$N" \
