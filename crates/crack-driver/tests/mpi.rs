@@ -1,7 +1,8 @@
 //! The decomposed solver on 1, 2 and 4 MPI ranks (`mpirun`, loopback only): the same
 //! solutions as a direct solve, bitwise the same from run to run, and one failed rank
-//! ends them all with its message; `crack run --solver dd` on 2 and 4 ranks breaks the
-//! bonds of `direct`, resumes, and ends every rank on an error. Needs the `mpi` feature
+//! ends them all with its message; `crack run --solver dd` on 1, 2 and 4 ranks breaks
+//! the bonds of `direct` (P0 and a small PB to failure), resumes, and ends every rank on
+//! an error. Needs the `mpi` feature
 //! and OpenMPI (`cargo xtask deps`); `cargo xtask test` runs it.
 #![cfg(feature = "mpi")]
 
@@ -151,6 +152,36 @@ fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
         for (i, (a, b)) in steps.iter().zip(&again).enumerate() {
             assert_eq!(a.force.to_bits(), b.force.to_bits(), "np {np}, system {i}");
             assert_eq!(a.iterations, b.iterations, "np {np}, system {i}");
+        }
+    }
+}
+
+#[test]
+fn a_small_pb_runs_to_failure_on_ranks_with_the_bonds_of_direct() {
+    let pb = ["run", "--problem", "pb", "--cells", "6,6,6"];
+    let (reference, summary) = crack_json(
+        0,
+        &[&pb[..], &["--solver", "direct"]].concat(),
+        &tmp("pb6-direct.h5"),
+    );
+    assert_eq!(summary["failed"], true, "PB 6³ runs to failure: {summary}");
+    let dd = [
+        &pb[..],
+        &["--solver", "dd", "--parts", "4", "--tol", "1e-10"],
+    ]
+    .concat();
+    for np in [1, 2, 4] {
+        let (steps, summary) = crack_json(np, &dd, &tmp(&format!("pb6-dd-{np}.h5")));
+        assert_eq!(summary["failed"], true, "np {np}: {summary}");
+        assert_eq!(bonds(&steps), bonds(&reference), "np {np}");
+        for (i, (s, r)) in steps.iter().zip(&reference).enumerate() {
+            let rel = (s.force - r.force).abs() / r.force.abs();
+            assert!(rel <= 1e-6, "np {np}, system {i}: force off by {rel:e}");
+            assert!(
+                s.rel_residual <= 1e-8,
+                "np {np}, system {i}: {}",
+                s.rel_residual
+            );
         }
     }
 }
