@@ -2,8 +2,8 @@
 //! solutions as a direct solve, bitwise the same from run to run, and one failed rank
 //! ends them all with its message; `crack run --solver dd` on 1, 2 and 4 ranks breaks
 //! the bonds of `direct` (P0 and a small PB to failure), resumes, and ends every rank on
-//! an error. Needs the `mpi` feature
-//! and OpenMPI (`cargo xtask deps`); `cargo xtask test` runs it.
+//! an error. Needs the `mpi` feature and OpenMPI (`cargo xtask deps`); `cargo xtask test`
+//! runs it.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -124,7 +124,7 @@ fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
         &["--solver", "dd", "--parts", "4", "--tol", "1e-10"],
     ]
     .concat();
-    for np in [2, 4] {
+    for np in [1, 2, 4] {
         let (steps, summary) = crack_json(np, &dd, &tmp(&format!("p0-dd-{np}.h5")));
         let d = &summary["decomposition"];
         assert_eq!(summary["ranks"], np);
@@ -132,8 +132,10 @@ fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
         for field in ["rank_factor_entries", "rank_interior_dofs", "rank_bytes"] {
             let per_rank = d[field].as_array().unwrap();
             assert_eq!(per_rank.len(), np, "{field}: {d}");
+            // One rank sends nothing.
+            let least = u64::from(field != "rank_bytes" || np > 1);
             assert!(
-                per_rank.iter().all(|x| x.as_u64() > Some(0)),
+                per_rank.iter().all(|x| x.as_u64() >= Some(least)),
                 "{field}: {d}"
             );
         }
