@@ -4,6 +4,8 @@ number of ranks p and the specimen size, from costs measured on this machine
 
     python3 benches/scaling/model.py            # the tables of docs/scaling.md
     python3 benches/scaling/model.py --check    # the model against the runs here
+    python3 benches/scaling/model.py --plan plan.json   # a run sized by
+        # `crack mesh --parts p --json > plan.json` (one part per rank)
 
 A later system of `dd` on p ranks (one part per rank) costs
 
@@ -27,6 +29,7 @@ anchors scaled as fitted below. `direct-update` per system: (1 + f_path) · 8 nn
 (the backward solve reads L, the update rewrites the elimination-tree path, a fraction
 f_path of L) with B the bandwidth of the whole machine.
 """
+import json
 import math
 import sys
 
@@ -91,9 +94,46 @@ def check():
         print(f"PB 40³, 4 parts, {ranks} rank(s): model {t:.2f} s per later system")
 
 
+# A rank's memory beyond its factors' bytes (PB 40³, 4 ranks: 2 504 MiB peak for
+# 1 861 MiB of factors): the lattice and state every rank holds (about 0.2 GiB, ∝ the
+# dofs), and its rows of K with the set-up's transient (the rest, ∝ its part's entries).
+REPLICATED = 0.2 * 2**30
+PER_PART = 0.45 * 2**30
+PART0 = 232.5e6         # the largest part's factor entries of that run
+FREE0 = 380_972         # free dofs of PB 40³
+
+
+def from_plan(path, b=5e9, a=2e-6, beta=10e9):
+    """Seconds per later system and memory per rank of the run `crack mesh --parts p
+    --json` sized (`path`), on p ranks of one part each: the measured factor entries and
+    interface instead of the fitted scaling, the iterations from the fitted law."""
+    with open(path) as f:
+        mesh = json.load(f)
+    plan = dict(mesh["decomposition"], free_dofs=mesh["free_dofs"])
+    parts = plan["parts"]
+    sizes = plan["part"]
+    largest = max(x["interior_entries"] + x["neumann_entries"] for x in sizes)
+    interior = max(x["interior_entries"] for x in sizes)
+    g = plan["interface"]
+    it = IT0 * (parts / 4) ** IT_P_EXP
+    w_it = 16 * largest
+    p_it = 16 * (6 * parts + RITZ) * g
+    comm = SUMS * (a * (parts - 1) + 8 * g * (parts - 1) / beta)
+    u = 16 * (Q + 2) * interior
+    t = it * ((w_it + p_it) / b + comm) + u / b + C0
+    memory = (plan["largest_factor_bytes"] + REPLICATED * plan["free_dofs"] / FREE0
+              + PER_PART * largest / PART0)
+    print(f"{parts} ranks: interface {g:,}, largest part {largest / 1e6:.1f} M factor entries, "
+          f"{it:.0f} iterations, {t:.2f} s per later system, "
+          f"about {memory / 2**30:.1f} GiB on the largest rank")
+
+
 def main():
     if "--check" in sys.argv:
         check()
+        return
+    if "--plan" in sys.argv:
+        from_plan(sys.argv[sys.argv.index("--plan") + 1])
         return
     cluster = dict(b=5e9, a=2e-6, beta=10e9)  # per core with all cores busy; 100 Gb/s
     print("| specimen | ranks = parts | iterations | interface | factor entries per rank "

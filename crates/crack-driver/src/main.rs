@@ -67,6 +67,11 @@ enum Command {
         /// (symbolic only: nnz(L), memory, flops).
         #[arg(long)]
         factor: bool,
+        /// Also size `--solver dd` on this many parts (METIS k-way): per part its interior
+        /// and interface dofs and its factors' entries and bytes (symbolic only), to plan a
+        /// run on MPI ranks.
+        #[arg(long)]
+        parts: Option<usize>,
     },
     /// Print the configuration of a problem as TOML (a starting point for --config).
     ///
@@ -385,10 +390,11 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             problem,
             json,
             factor,
+            parts,
         } => {
             init_logging(json);
             let config = load_config(&problem)?;
-            let summary = crack_driver::run::mesh_summary(&config, factor)?;
+            let summary = crack_driver::run::mesh_summary(&config, factor, parts)?;
             print_json(&summary, json)?;
         }
         Command::Config { problem } => {

@@ -40,7 +40,7 @@ use std::rc::Rc;
 use std::str::FromStr;
 use std::time::Instant;
 
-use krylov_recycle::dd::{Exchange, SingleProcess};
+use krylov_recycle::dd::{Decomposition, Exchange, SingleProcess};
 use krylov_recycle::{CsrMatrix, FillOrdering, Params, ProjectorStorage, RitzChoice, Strategy};
 use serde::Serialize;
 
@@ -204,6 +204,39 @@ pub struct MeshSummary {
     /// fill-reducing ordering (symbolic analysis only).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub factor: Vec<FactorSummary>,
+    /// With `--parts`: what `--solver dd` would hold, part by part.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decomposition: Option<DecompositionPlan>,
+}
+
+/// The sizes of the decomposed solver for a number of parts (symbolic analyses only).
+/// A rank holding one part needs about its `factor_bytes`, plus the lattice and state
+/// every rank holds and the set-up's transient (docs/scaling.md measures both).
+#[derive(Debug, Clone, Serialize)]
+pub struct DecompositionPlan {
+    pub parts: usize,
+    /// Interface dofs.
+    pub interface: usize,
+    /// Bytes of the largest part's factors.
+    pub largest_factor_bytes: u64,
+    pub part: Vec<PartSizes>,
+    /// Seconds of the partition and the symbolic analyses.
+    pub analysis_s: f64,
+}
+
+/// One part of a [`DecompositionPlan`].
+#[derive(Debug, Clone, Serialize)]
+pub struct PartSizes {
+    pub part: u32,
+    pub interior_dofs: usize,
+    /// Interface dofs its Neumann matrix spans.
+    pub interface_dofs: usize,
+    /// Entries of its interior factor (`K_II`).
+    pub interior_entries: usize,
+    /// Entries of its Neumann factor.
+    pub neumann_entries: usize,
+    /// Bytes of both factors as stored.
+    pub factor_bytes: u64,
 }
 
 /// Size of the Cholesky factor of `K` under one ordering.
@@ -226,7 +259,11 @@ pub struct FactorSummary {
 ///
 /// # Errors
 /// Invalid configuration or mesh; a failed symbolic analysis.
-pub fn mesh_summary(config: &RunConfig, factor: bool) -> Result<MeshSummary, DriverError> {
+pub fn mesh_summary(
+    config: &RunConfig,
+    factor: bool,
+    parts: Option<usize>,
+) -> Result<MeshSummary, DriverError> {
     let problem = Problem::build(config)?;
     let t = Instant::now();
     let intact = vec![true; problem.lattice.bonds.len()];
@@ -254,6 +291,47 @@ pub fn mesh_summary(config: &RunConfig, factor: bool) -> Result<MeshSummary, Dri
         } else {
             Vec::new()
         },
+        decomposition: parts
+            .map(|p| decomposition_plan(&problem, &k, p))
+            .transpose()?,
+    })
+}
+
+/// The sizes of `--solver dd --parts parts` on this problem, from symbolic analyses.
+fn decomposition_plan(
+    problem: &Problem,
+    k: &CsrMatrix,
+    parts: usize,
+) -> Result<DecompositionPlan, DriverError> {
+    if parts == 0 {
+        return Err(DriverError::InvalidOptions(
+            "--parts 0: a decomposition needs one part or more".into(),
+        ));
+    }
+    let t = Instant::now();
+    let d = Decomposition::metis_groups(&problem.particle_graph(), parts)
+        .map_err(DriverError::decomposed("partitioning the particle graph"))?;
+    let held = vec![true; problem.lattice.len()];
+    let elements = engine::interface_elements(problem, &d, &held);
+    let plans = krylov_recycle::dd::plan(k, &d, &elements, Params::default().ordering)
+        .map_err(DriverError::decomposed("planning the decomposed solver"))?;
+    let part: Vec<PartSizes> = plans
+        .into_iter()
+        .map(|p| PartSizes {
+            part: p.part,
+            interior_dofs: p.interior_dofs,
+            interface_dofs: p.interface_dofs,
+            interior_entries: p.interior_entries,
+            neumann_entries: p.neumann_entries,
+            factor_bytes: p.factor_bytes,
+        })
+        .collect();
+    Ok(DecompositionPlan {
+        parts,
+        interface: d.n_interface(),
+        largest_factor_bytes: part.iter().map(|p| p.factor_bytes).max().unwrap_or(0),
+        part,
+        analysis_s: t.elapsed().as_secs_f64(),
     })
 }
 

@@ -268,6 +268,7 @@ fn cli_rejects_bad_input_with_clear_messages() {
             vec!["run", "--ordering", "rcm", "--out", "x.h5"],
             "unknown ordering `rcm`",
         ),
+        (vec!["mesh", "--parts", "0"], "--parts 0"),
     ];
     for (args, needle) in cases {
         let out = crack().args(&args).output().unwrap();
@@ -318,6 +319,62 @@ fn mesh_json_reports_the_matrix_features() {
     ] {
         assert!(!v[key].is_null(), "missing {key}");
     }
+}
+
+#[test]
+fn mesh_parts_sizes_the_decomposed_run() {
+    let json = |args: &[&str]| -> serde_json::Value {
+        let out = crack().args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let pb = ["--problem", "pb", "--cells", "7,7,7"];
+    let plan = json(&[&["mesh", "--parts", "3", "--json"][..], &pb[..]].concat());
+    let plan = &plan["decomposition"];
+    let parts = plan["part"].as_array().unwrap();
+    assert_eq!(parts.len(), 3);
+    let out = tmp("pb7-dd.h5");
+    let run = json(
+        &[
+            &[
+                "run",
+                "--solver",
+                "dd",
+                "--parts",
+                "3",
+                "--max-steps",
+                "1",
+                "--json",
+            ][..],
+            &["--out", out.to_str().unwrap()][..],
+            &pb[..],
+        ]
+        .concat(),
+    );
+    let run = &run["decomposition"];
+    assert_eq!(plan["interface"], run["interface"]);
+    let sum = |key: &str| parts.iter().map(|p| p[key].as_u64().unwrap()).sum::<u64>();
+    assert_eq!(
+        sum("interior_dofs"),
+        run["rank_interior_dofs"][0].as_u64().unwrap()
+    );
+    assert_eq!(
+        sum("interior_entries"),
+        run["rank_factor_entries"][0].as_u64().unwrap()
+    );
+    assert_eq!(
+        sum("neumann_entries"),
+        run["rank_neumann_entries"][0].as_u64().unwrap()
+    );
+    let largest = parts
+        .iter()
+        .map(|p| p["factor_bytes"].as_u64().unwrap())
+        .max();
+    assert_eq!(plan["largest_factor_bytes"].as_u64(), largest);
 }
 
 #[test]

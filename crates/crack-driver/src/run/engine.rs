@@ -169,7 +169,31 @@ fn decomposed_solver(
         .collect();
     let intact = vec![true; problem.lattice.bonds.len()];
     let k_rows = problem.stiffness_rows(&intact, &held);
-    let elements: Vec<SymBlock> = problem
+    let elements = interface_elements(problem, &d, &held);
+    let dd = DdSolver::new(&k_rows, d, Some(&elements), Box::new(exchange), params)
+        .map_err(DriverError::decomposed("setting up the decomposed solver"))?;
+    let st = dd.stats();
+    tracing::info!(
+        rank,
+        parts,
+        interface = st.interface,
+        interior_dofs = ?st.interior_dofs,
+        factor_entries = ?st.factor_entries,
+        neumann_entries = ?st.neumann_entries,
+        "decomposed"
+    );
+    Ok(dd)
+}
+
+/// The bonds at a particle of `held` that touch an interface dof of `d`, as the elements
+/// of Neumann–Neumann (`+K_b`): the only ones its local matrices do not take from `K`'s
+/// rows.
+pub(super) fn interface_elements(
+    problem: &Problem,
+    d: &Decomposition,
+    held: &[bool],
+) -> Vec<SymBlock> {
+    problem
         .lattice
         .bonds
         .iter()
@@ -185,18 +209,5 @@ fn decomposed_solver(
                 .iter()
                 .any(|&x| matches!(d.place[x as usize], Place::Interface { .. }))
         })
-        .collect();
-    let dd = DdSolver::new(&k_rows, d, Some(&elements), Box::new(exchange), params)
-        .map_err(DriverError::decomposed("setting up the decomposed solver"))?;
-    let st = dd.stats();
-    tracing::info!(
-        rank,
-        parts,
-        interface = st.interface,
-        interior_dofs = ?st.interior_dofs,
-        factor_entries = ?st.factor_entries,
-        neumann_entries = ?st.neumann_entries,
-        "decomposed"
-    );
-    Ok(dd)
+        .collect()
 }

@@ -68,12 +68,14 @@
 mod decomposition;
 mod exchange;
 mod neumann;
+mod plan;
 mod precond;
 mod solver;
 mod subdomain;
 
 pub use decomposition::{Decomposition, Place};
 pub use exchange::{Exchange, SingleProcess, Traffic};
+pub use plan::{PartPlan, plan};
 pub use solver::{DdSolver, DdStats, DdVectors};
 pub use subdomain::Subdomain;
 

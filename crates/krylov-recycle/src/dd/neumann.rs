@@ -84,8 +84,14 @@ impl LocalNeumann {
         blocks: &[usize],
         params: UpdownParams,
     ) -> Result<Self, DdError> {
-        let (kn, gamma, block_start, mut weight) =
-            neumann_matrix(sub, d, elements, kgg_diag, blocks)?;
+        let (kn, gamma, block_start, mut weight) = neumann_matrix(
+            sub.part,
+            (&sub.kii, &sub.kig),
+            d,
+            elements,
+            kgg_diag,
+            blocks,
+        )?;
         let n_i = sub.n_interior();
         condense_on_neighbours(&kn, n_i, &block_start, &mut weight);
         let factor = UpdatableCholesky::with_params(&kn, params).map_err(|e| DdError::Factor {
@@ -114,10 +120,10 @@ impl LocalNeumann {
     }
 }
 
-/// The Neumann matrix `K⁽ˢ⁾ + ε Δ_s` of the part of `sub` on its interior then `Γ_s`
+/// The Neumann matrix `K⁽ˢ⁾ + ε Δ_s` of part `part` on its interior then `Γ_s`
 /// (the groups its elements touch, whole, in increasing order), with `Γ_s`, where each
 /// group starts in it, and per group the block `K⁽ˢ⁾_pp` (row-major, one after the
-/// other). The interior rows are those of `K` (`K_II`, `K_IΓ` of `sub`: every element
+/// other). The interior rows are those of `K` (the part's `K_II`, `K_IΓ`: every element
 /// at an interior dof is the part's); only the part's share of `K_ΓΓ` is assembled
 /// from its elements, so the elements away from the interface are not read.
 ///
@@ -125,14 +131,15 @@ impl LocalNeumann {
 /// [`DdError::Partition`] when `K_IΓ` couples to an interface dof that no element of
 /// the part touches (`elements` do not sum to `K`).
 #[allow(clippy::type_complexity)]
-fn neumann_matrix(
-    sub: &Subdomain,
+pub(super) fn neumann_matrix(
+    part: u32,
+    (kii, kig): (&CsrMatrix, &CsrMatrix),
     d: &Decomposition,
     elements: &[SymBlock],
     kgg_diag: &[f64],
     blocks: &[usize],
 ) -> Result<(CsrMatrix, Vec<u32>, Vec<usize>, Vec<f64>), DdError> {
-    let (part, n_i) = (sub.part, sub.n_interior());
+    let n_i = kii.nrows;
     let block_of = block_of_index(blocks);
     let on_interface = |e: &SymBlock| {
         e.dofs
@@ -169,7 +176,7 @@ fn neumann_matrix(
     // Rows and columns of Γ_s, numbered from 0: K_ΓI, K_IΓ, and the share of K_ΓΓ.
     let mut trip = Vec::new();
     for r in 0..n_i {
-        let (cols, vals) = sub.kig.row(r);
+        let (cols, vals) = kig.row(r);
         for (&j, &v) in cols.iter().zip(vals) {
             let g = local_of_gamma[j as usize];
             if g == u32::MAX {
@@ -210,7 +217,6 @@ fn neumann_matrix(
     let m = n_i + gamma.len();
     let gg = CsrMatrix::from_triplets(gamma.len(), m, &trip);
     drop(trip);
-    let (kii, kig) = (&sub.kii, &sub.kig);
     let nnz = kii.nnz() + kig.nnz() + gg.nnz();
     let mut kn = CsrMatrix {
         nrows: m,
@@ -409,7 +415,7 @@ fn condense_on_neighbours(kn: &CsrMatrix, n_i: usize, block_start: &[usize], wei
 
 /// Where each group of interface dofs (a particle's dofs) starts in the interface, and
 /// its end: runs of equal [`Decomposition::group`].
-fn interface_blocks(d: &Decomposition) -> Vec<usize> {
+pub(super) fn interface_blocks(d: &Decomposition) -> Vec<usize> {
     let mut start = vec![0];
     for g in 1..d.interface.len() {
         let group = |k: usize| d.group[d.interface[k] as usize];
@@ -586,8 +592,9 @@ mod tests {
             .collect();
         let blocks = interface_blocks(&d);
         for sub in subdomains(&net.matrix, &d) {
+            let blocks_of_sub = (&sub.kii, &sub.kig);
             let (kn, gamma, _, _) =
-                neumann_matrix(&sub, &d, &net.elements, &diag, &blocks).unwrap();
+                neumann_matrix(sub.part, blocks_of_sub, &d, &net.elements, &diag, &blocks).unwrap();
             let n_i = sub.n_interior();
             let mut local = vec![usize::MAX; net.matrix.nrows];
             for (r, &x) in sub.interior.iter().enumerate() {

@@ -23,6 +23,44 @@ pub struct Subdomain {
     t: Vec<f64>,
 }
 
+/// `K_II` (interior numbering) and `K_IΓ` (interface columns) of part `part` from the
+/// rows of its interior dofs (`rows`, one row per entry of `interior`, global columns).
+///
+/// # Errors
+/// [`DdError::NotSeparated`] when a row couples to the interior of another part.
+pub(super) fn split_rows(
+    part: u32,
+    interior: &[u32],
+    rows: &CsrMatrix,
+    place: &[Place],
+    n_interface: usize,
+) -> Result<(CsrMatrix, CsrMatrix), DdError> {
+    let n_i = interior.len();
+    debug_assert_eq!(rows.nrows, n_i);
+    let mut tii = Vec::with_capacity(rows.nnz());
+    let mut tig = Vec::new();
+    for r in 0..n_i {
+        let (cols, vals) = rows.row(r);
+        for (&j, &v) in cols.iter().zip(vals) {
+            match place[j as usize] {
+                Place::Interior { part: q, index } if q == part => tii.push((r, index as usize, v)),
+                Place::Interface { index } => tig.push((r, index as usize, v)),
+                Place::Interior { part: q, .. } => {
+                    return Err(DdError::NotSeparated {
+                        dof: interior[r] as usize,
+                        other: j as usize,
+                        parts: (part, q),
+                    });
+                }
+            }
+        }
+    }
+    let kii = CsrMatrix::from_triplets(n_i, n_i, &tii);
+    drop(tii);
+    let kig = CsrMatrix::from_triplets(n_i, n_interface, &tig);
+    Ok((kii, kig))
+}
+
 impl Subdomain {
     /// The subdomain of part `part` from the rows of its interior dofs (`rows`, one row
     /// per entry of `interior`, global columns).
@@ -39,30 +77,7 @@ impl Subdomain {
         params: UpdownParams,
     ) -> Result<Self, DdError> {
         let n_i = interior.len();
-        debug_assert_eq!(rows.nrows, n_i);
-        let mut tii = Vec::with_capacity(rows.nnz());
-        let mut tig = Vec::new();
-        for r in 0..n_i {
-            let (cols, vals) = rows.row(r);
-            for (&j, &v) in cols.iter().zip(vals) {
-                match place[j as usize] {
-                    Place::Interior { part: q, index } if q == part => {
-                        tii.push((r, index as usize, v))
-                    }
-                    Place::Interface { index } => tig.push((r, index as usize, v)),
-                    Place::Interior { part: q, .. } => {
-                        return Err(DdError::NotSeparated {
-                            dof: interior[r] as usize,
-                            other: j as usize,
-                            parts: (part, q),
-                        });
-                    }
-                }
-            }
-        }
-        let kii = CsrMatrix::from_triplets(n_i, n_i, &tii);
-        drop(tii);
-        let kig = CsrMatrix::from_triplets(n_i, n_interface, &tig);
+        let (kii, kig) = split_rows(part, &interior, rows, place, n_interface)?;
         let factor = if n_i == 0 {
             None
         } else {
