@@ -217,6 +217,20 @@ pub(super) fn neumann_matrix(
     let m = n_i + gamma.len();
     let gg = CsrMatrix::from_triplets(gamma.len(), m, &trip);
     drop(trip);
+    let kn = stack_rows(kii, kig, &local_of_gamma, &gg);
+    Ok((kn, gamma, block_start, weight))
+}
+
+/// The rows `[K_II, K_IΓ_s]` (interior rows; `K_IΓ`'s interface columns renumbered by
+/// `local_of_gamma` after the interior ones) above the rows of `Γ_s` (`gg`, columns
+/// already local): the Neumann matrix.
+fn stack_rows(
+    kii: &CsrMatrix,
+    kig: &CsrMatrix,
+    local_of_gamma: &[u32],
+    gg: &CsrMatrix,
+) -> CsrMatrix {
+    let (n_i, m) = (kii.nrows, kii.nrows + gg.nrows);
     let nnz = kii.nnz() + kig.nnz() + gg.nnz();
     let mut kn = CsrMatrix {
         nrows: m,
@@ -243,13 +257,13 @@ pub(super) fn neumann_matrix(
         kn.values.extend(row.iter().map(|&(_, v)| v));
         kn.row_ptr.push(kn.col_idx.len());
     }
-    for k in 0..gamma.len() {
+    for k in 0..gg.nrows {
         let (cols, vals) = gg.row(k);
         kn.col_idx.extend_from_slice(cols);
         kn.values.extend_from_slice(vals);
         kn.row_ptr.push(kn.col_idx.len());
     }
-    Ok((kn, gamma, block_start, weight))
+    kn
 }
 
 /// The parts' Neumann factors and the multiplicity scaling, applied with one sum over
