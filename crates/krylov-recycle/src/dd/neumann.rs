@@ -173,7 +173,8 @@ pub(super) fn neumann_matrix(
     }
     let local_block = block_of_index(&block_start);
     let mut weight = vec![0.0; *weight_start.last().expect("starts at 0")];
-    // Rows and columns of Γ_s, numbered from 0: K_ΓI, K_IΓ, and the share of K_ΓΓ.
+    // The rows of Γ_s (from 0; columns as in the Neumann matrix): K_ΓI, then the share
+    // of K_ΓΓ and the shift.
     let mut trip = Vec::new();
     for r in 0..n_i {
         let (cols, vals) = kig.row(r);
