@@ -46,9 +46,12 @@ impl MpiExchange {
         }
     }
 
-    /// Ends every rank (`MPI_Abort`) with `code`, after `message` on stderr.
+    /// Ends every rank (`MPI_Abort`) with `code`, after `message` on stderr, written in
+    /// one call so that `mpirun`'s own report of the abort cannot land inside it.
     pub fn abort(&self, message: &str, code: i32) -> ! {
-        eprintln!("rank {}: {message}", self.comm.rank());
+        use std::io::Write as _;
+        let line = format!("rank {}: {message}\n", self.comm.rank());
+        let _ = std::io::stderr().lock().write_all(line.as_bytes());
         self.comm.abort(code)
     }
 
