@@ -57,18 +57,14 @@ NNZ_L0 = 867e6
 F_PATH = 0.5
 
 
-def dd_per_system(n, parts, ranks, b, a, beta, distributed=False):
-    """Seconds per later system of dd with `parts` parts on `ranks` ranks. With
-    `distributed`, each rank holds only its share of the interface vectors and of the
-    projector and exchanges with its neighbouring ranks only (at most 26 in 3D): what
-    the model says the next design step would buy."""
-    s = n / N0
-    f = F0 * s**F_N_EXP * (parts / 4) ** F_P_EXP
-    nn = NN0 * s**F_N_EXP * (parts / 4) ** F_P_EXP
-    g = G0 * s**G_N_EXP * (parts / 4) ** G_P_EXP
-    it = IT0 * (parts / 4) ** IT_P_EXP
-    held = math.ceil(parts / ranks) / parts * (IMBALANCE if ranks > 1 else 1.0)
-    w_it = 16 * (f + nn) * held
+def later_system(it, largest, interior, g, parts, ranks, b, a, beta, distributed=False):
+    """Seconds per later system of dd: `it` iterations over the largest rank's factor
+    entries `largest` (interior and Neumann), an interface of `g` dofs, the broken bond's
+    part with `interior` interior entries. With `distributed`, each rank holds only its
+    share of the interface vectors and of the projector and exchanges with its
+    neighbouring ranks only (at most 26 in 3D): what the model says the next design step
+    would buy."""
+    w_it = 16 * largest
     p_it = 16 * (6 * parts + RITZ) * g
     others = ranks - 1
     if distributed:
@@ -77,8 +73,22 @@ def dd_per_system(n, parts, ranks, b, a, beta, distributed=False):
         comm = SUMS * (a * others + 8 * (g / ranks) * others / beta) + 2 * a * math.log2(max(ranks, 2))
     else:
         comm = SUMS * (a * others + 8 * g * others / beta)
-    u = 16 * (Q + 2) * f / parts * (IMBALANCE if parts > 1 else 1.0)
-    return it * ((w_it + p_it) / b + comm) + u / b + C0, it, f, nn, g
+    u = 16 * (Q + 2) * interior
+    return it * ((w_it + p_it) / b + comm) + u / b + C0
+
+
+def dd_per_system(n, parts, ranks, b, a, beta, distributed=False):
+    """Seconds per later system of dd with `parts` parts on `ranks` ranks, the sizes
+    scaled from the 40³ anchor (see later_system)."""
+    s = n / N0
+    f = F0 * s**F_N_EXP * (parts / 4) ** F_P_EXP
+    nn = NN0 * s**F_N_EXP * (parts / 4) ** F_P_EXP
+    g = G0 * s**G_N_EXP * (parts / 4) ** G_P_EXP
+    it = IT0 * (parts / 4) ** IT_P_EXP
+    held = math.ceil(parts / ranks) / parts * (IMBALANCE if ranks > 1 else 1.0)
+    interior = f / parts * (IMBALANCE if parts > 1 else 1.0)
+    t = later_system(it, (f + nn) * held, interior, g, parts, ranks, b, a, beta, distributed)
+    return t, it, f, nn, g
 
 
 def direct_per_system(n, bw):
@@ -116,11 +126,7 @@ def from_plan(path, b=5e9, a=2e-6, beta=10e9):
     interior = max(x["interior_entries"] for x in sizes)
     g = plan["interface"]
     it = IT0 * (parts / 4) ** IT_P_EXP
-    w_it = 16 * largest
-    p_it = 16 * (6 * parts + RITZ) * g
-    comm = SUMS * (a * (parts - 1) + 8 * g * (parts - 1) / beta)
-    u = 16 * (Q + 2) * interior
-    t = it * ((w_it + p_it) / b + comm) + u / b + C0
+    t = later_system(it, largest, interior, g, parts, parts, b, a, beta)
     memory = (plan["largest_factor_bytes"] + REPLICATED * plan["free_dofs"] / FREE0
               + PER_PART * largest / PART0)
     print(f"{parts} ranks: interface {g:,}, largest part {largest / 1e6:.1f} M factor entries, "

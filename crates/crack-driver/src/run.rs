@@ -40,7 +40,7 @@ use std::rc::Rc;
 use std::str::FromStr;
 use std::time::Instant;
 
-use krylov_recycle::dd::{Decomposition, Exchange, SingleProcess};
+use krylov_recycle::dd::{Decomposition, Exchange, PartPlan, SingleProcess};
 use krylov_recycle::{CsrMatrix, FillOrdering, Params, ProjectorStorage, RitzChoice, Strategy};
 use serde::Serialize;
 
@@ -219,24 +219,9 @@ pub struct DecompositionPlan {
     pub interface: usize,
     /// Bytes of the largest part's factors.
     pub largest_factor_bytes: u64,
-    pub part: Vec<PartSizes>,
+    pub part: Vec<PartPlan>,
     /// Seconds of the partition and the symbolic analyses.
     pub analysis_s: f64,
-}
-
-/// One part of a [`DecompositionPlan`].
-#[derive(Debug, Clone, Serialize)]
-pub struct PartSizes {
-    pub part: u32,
-    pub interior_dofs: usize,
-    /// Interface dofs its Neumann matrix spans.
-    pub interface_dofs: usize,
-    /// Entries of its interior factor (`K_II`).
-    pub interior_entries: usize,
-    /// Entries of its Neumann factor.
-    pub neumann_entries: usize,
-    /// Bytes of both factors as stored.
-    pub factor_bytes: u64,
 }
 
 /// Size of the Cholesky factor of `K` under one ordering.
@@ -313,19 +298,8 @@ fn decomposition_plan(
         .map_err(DriverError::decomposed("partitioning the particle graph"))?;
     let held = vec![true; problem.lattice.len()];
     let elements = engine::interface_elements(problem, &d, &held);
-    let plans = krylov_recycle::dd::plan(k, &d, &elements, Params::default().ordering)
+    let part = krylov_recycle::dd::plan(k, &d, &elements, Params::default().ordering)
         .map_err(DriverError::decomposed("planning the decomposed solver"))?;
-    let part: Vec<PartSizes> = plans
-        .into_iter()
-        .map(|p| PartSizes {
-            part: p.part,
-            interior_dofs: p.interior_dofs,
-            interface_dofs: p.interface_dofs,
-            interior_entries: p.interior_entries,
-            neumann_entries: p.neumann_entries,
-            factor_bytes: p.factor_bytes,
-        })
-        .collect();
     Ok(DecompositionPlan {
         parts,
         interface: d.n_interface(),

@@ -108,6 +108,21 @@ fn bonds(steps: &[StepRecord]) -> Vec<u32> {
     steps.iter().map(|s| s.broken_bond).collect()
 }
 
+/// The run on `np` ranks breaks the bonds of `reference` in the same order, its forces
+/// within 1e-6 relative, every `‖f − Ku‖/‖f‖ ≤ 1e-8`.
+fn follows_direct(np: usize, steps: &[StepRecord], reference: &[StepRecord]) {
+    assert_eq!(bonds(steps), bonds(reference), "np {np}");
+    for (i, (s, r)) in steps.iter().zip(reference).enumerate() {
+        let rel = (s.force - r.force).abs() / r.force.abs();
+        assert!(rel <= 1e-6, "np {np}, system {i}: force off by {rel:e}");
+        assert!(
+            s.rel_residual <= 1e-8,
+            "np {np}, system {i}: {}",
+            s.rel_residual
+        );
+    }
+}
+
 #[test]
 fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
     let p0 = ["run", "--problem", "p0"];
@@ -140,16 +155,7 @@ fn crack_run_on_ranks_breaks_the_bonds_of_direct() {
             );
         }
         assert!(d["interface"].as_u64() > Some(0) && d["interface_products"].as_u64() > Some(200));
-        assert_eq!(bonds(&steps), bonds(&reference), "np {np}");
-        for (i, (s, r)) in steps.iter().zip(&reference).enumerate() {
-            let rel = (s.force - r.force).abs() / r.force.abs();
-            assert!(rel <= 1e-6, "np {np}, system {i}: force off by {rel:e}");
-            assert!(
-                s.rel_residual <= 1e-8,
-                "np {np}, system {i}: {}",
-                s.rel_residual
-            );
-        }
+        follows_direct(np, &steps, &reference);
         let again = crack(np, &dd, &tmp(&format!("p0-dd-{np}-again.h5")));
         for (i, (a, b)) in steps.iter().zip(&again).enumerate() {
             assert_eq!(a.force.to_bits(), b.force.to_bits(), "np {np}, system {i}");
@@ -175,16 +181,7 @@ fn a_small_pb_runs_to_failure_on_ranks_with_the_bonds_of_direct() {
     for np in [1, 2, 4] {
         let (steps, summary) = crack_json(np, &dd, &tmp(&format!("pb6-dd-{np}.h5")));
         assert_eq!(summary["failed"], true, "np {np}: {summary}");
-        assert_eq!(bonds(&steps), bonds(&reference), "np {np}");
-        for (i, (s, r)) in steps.iter().zip(&reference).enumerate() {
-            let rel = (s.force - r.force).abs() / r.force.abs();
-            assert!(rel <= 1e-6, "np {np}, system {i}: force off by {rel:e}");
-            assert!(
-                s.rel_residual <= 1e-8,
-                "np {np}, system {i}: {}",
-                s.rel_residual
-            );
-        }
+        follows_direct(np, &steps, &reference);
     }
 }
 

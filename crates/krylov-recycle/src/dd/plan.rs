@@ -17,6 +17,7 @@ use crate::auto::estimate_factor;
 
 /// What one part of a [`Decomposition`] will hold.
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct PartPlan {
     pub part: u32,
     pub interior_dofs: usize,
