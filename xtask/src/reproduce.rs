@@ -108,6 +108,9 @@ const XI_SWEEP: [&str; 8] = [
 /// from the fastest run of the sweep, whose rank among near-equal times is noise, so that
 /// what runs does not depend on earlier timings.
 const XI: &str = "1e-3";
+/// SRKS as the paper writes it (Algorithm 3): keep every converged Ritz vector, `C` in
+/// `f64` (`crack run` defaults to `--ritz paying --projector f32`).
+const PAPER_RITZ: [&str; 4] = ["--ritz", "converged", "--projector", "f64"];
 
 /// Ritz selection thresholds δ of the Figs 8 and 10 sweeps.
 const DELTA_SWEEP: [&str; 7] = ["1e-4", "1e-5", "1e-6", "1e-7", "1e-8", "1e-10", "1e-12"];
@@ -698,6 +701,10 @@ impl Repro {
         args.extend(["--solver".into(), solver.into()]);
         if !solver.starts_with("direct") && !extra.contains(&"--xi") {
             args.extend(["--xi".into(), XI.into()]);
+        }
+        if solver.starts_with("srks") && !extra.contains(&"--ritz") {
+            // The paper's Algorithm 3: every converged Ritz vector, C in f64.
+            args.extend(PAPER_RITZ.iter().map(|s| s.to_string()));
         }
         args.extend(extra.iter().map(|s| s.to_string()));
         args.extend(["--json".into(), "--out".into(), h5.clone()]);

@@ -267,12 +267,12 @@ struct SolveArgs {
     /// Which converged Ritz vectors SRKS keeps: converged (all of them, the paper's
     /// Algorithm 3) or paying (those at the ends of the spectrum whose deflation pays for
     /// the projector's cost).
-    #[arg(long, default_value = "converged")]
+    #[arg(long, default_value = "paying")]
     ritz: String,
     /// How SRKS stores its projector's Ritz vectors C for the iterations: f64, or f32
     /// (C rounded to f32 values, an exact basis of its own; CᵀK stays f64): a quarter
     /// fewer bytes per iteration, the same projector.
-    #[arg(long, default_value = "f64")]
+    #[arg(long, default_value = "f32")]
     projector: String,
     /// Relative tolerance of the iterative solvers.
     #[arg(long)]

@@ -156,8 +156,8 @@ impl RunOptions {
             certify_load_tol: crate::certify::DEFAULT_LOAD_TOLERANCE,
             ordering: FillOrdering::Auto,
             parts: 2,
-            ritz_choice: RitzChoice::Converged,
-            projector_storage: ProjectorStorage::Double,
+            ritz_choice: RitzChoice::default(),
+            projector_storage: ProjectorStorage::default(),
         }
     }
 

@@ -213,7 +213,8 @@ impl AdaptiveState {
             if pv >= 2 && room > 0 && proj.valid {
                 let beta = &lz.beta[..pv - 1];
                 let sel = select_ritz(&lz.alpha[..pv], beta, p.refresh_delta, Some(room));
-                let rows = ritz_rows(lz, &sel);
+                let mut rows = ritz_rows(lz, &sel);
+                proj.admit(&mut rows);
                 let a = sel.values.len();
                 let n = proj.n;
                 let mut krows = vec![0.0; a * n];

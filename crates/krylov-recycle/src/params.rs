@@ -303,11 +303,11 @@ pub enum StopRule {
 pub enum RitzChoice {
     /// Every Ritz vector whose value has converged to `δ` (Algorithm 3 as the paper
     /// writes it); with `max_recycled`, the best converged.
-    #[default]
     Converged,
     /// Of the converged ones, those at the two ends of the spectrum whose deflation pays
     /// for the projector's cost by the CG bound ([`crate::ritz::keep_paying`]); with
     /// `max_recycled`, at most that many.
+    #[default]
     Paying,
 }
 
@@ -333,12 +333,12 @@ impl RitzChoice {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ProjectorStorage {
     /// `C` and `CᵀK` in `f64`: `2·r·n·8` bytes read per iteration.
-    #[default]
     Double,
     /// `C` rounded to `f32` values when the Ritz vectors are formed (a basis of the
     /// same span to single precision, held exactly in `f32`), `CᵀK` computed from it
     /// and kept in `f64`: the iterations read `r·n·12` bytes, a quarter less, and the
     /// projector is as exact as with `Double` (see [`crate::srks`]).
+    #[default]
     Single,
 }
 
@@ -403,10 +403,12 @@ pub struct Params {
     /// 2·r₁·n floats).
     pub max_recycled: Option<usize>,
     /// Which converged Ritz vectors SRKS and SRKS-explicit keep. Default
-    /// [`RitzChoice::Converged`].
+    /// [`RitzChoice::Paying`] (measured against [`RitzChoice::Converged`] on PA and PB in
+    /// `docs/performance.md`, "Which Ritz vectors pay").
     pub ritz_choice: RitzChoice,
     /// How SRKS and SRKS-explicit store the projector's `C` and `CᵀK` for the
-    /// iterations. Default [`ProjectorStorage::Double`].
+    /// iterations. Default [`ProjectorStorage::Single`] (`C` rounded to `f32` values, an
+    /// exact basis of its own; `CᵀK` stays `f64`).
     pub projector_storage: ProjectorStorage,
     /// [`Strategy::SrksAdaptive`] rules. Default [`AdaptiveParams::default`].
     pub adaptive: AdaptiveParams,
@@ -442,8 +444,8 @@ impl Default for Params {
             threads: 1,
             srks_refresh_every: None,
             max_recycled: None,
-            ritz_choice: RitzChoice::Converged,
-            projector_storage: ProjectorStorage::Double,
+            ritz_choice: RitzChoice::default(),
+            projector_storage: ProjectorStorage::default(),
             adaptive: AdaptiveParams::default(),
             auto: AutoParams::default(),
             ordering: FillOrdering::Auto,

@@ -137,6 +137,17 @@ impl Projector {
         }
     }
 
+    /// Rounds candidate rows of `C` to what this projector stores ([`ProjectorStorage::Single`]:
+    /// `f32` values), so that their products with `K`, computed afterwards, describe
+    /// the rows [`append`](Self::append) keeps.
+    pub fn admit(&self, rows: &mut [f64]) {
+        if self.storage == ProjectorStorage::Single {
+            for v in rows {
+                *v = f64::from(*v as f32);
+            }
+        }
+    }
+
     /// Appends the rows `c_new` (`a × n`) with their products `ck_new = (K c_j)ᵀ` and
     /// values, and the new rows and columns of `CᵀKC` (`a·(r + a)` dots). The old block
     /// is kept, so `CᵀK`, `CᵀKC` must describe the `K` of `ck_new`. Not factored.

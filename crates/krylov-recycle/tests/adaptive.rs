@@ -15,7 +15,8 @@
 
 use cholesky_updown::synthetic::{self, Network2d};
 use krylov_recycle::{
-    AdaptiveParams, AutoParams, CsrMatrix, Params, SequenceSolver, SolveInfo, Strategy, SymBlock,
+    AdaptiveParams, AutoParams, CsrMatrix, Params, ProjectorStorage, SequenceSolver, SolveInfo,
+    Strategy, SymBlock,
 };
 
 const NX: usize = 80;
@@ -154,24 +155,38 @@ fn params(strategy: Strategy) -> Params {
     }
 }
 
+/// For both storages of the projector: the Ritz vectors a refresh appends to an `f32`
+/// projector must be rounded before their products with `K` are formed.
 #[test]
 fn adaptive_beats_explicit_and_matches_direct() {
-    let explicit = run(params(Strategy::SrksExplicit));
-    let adaptive = run(params(Strategy::SrksAdaptive));
     let direct = direct_solutions();
-    let (te, ta) = (total(&explicit), total(&adaptive));
-    eprintln!("total iterations: srks-explicit {te}, srks-adaptive {ta}");
-    assert!(ta <= te, "srks-adaptive {ta} > srks-explicit {te}");
-    let tol = Params::default().tol;
-    for (s, (info, u)) in adaptive.infos.iter().zip(&adaptive.solutions).enumerate() {
+    for storage in ProjectorStorage::ALL {
+        let with = |strategy| Params {
+            projector_storage: storage,
+            ..params(strategy)
+        };
+        let explicit = run(with(Strategy::SrksExplicit));
+        let adaptive = run(with(Strategy::SrksAdaptive));
+        let (te, ta) = (total(&explicit), total(&adaptive));
+        eprintln!("{storage:?}: total iterations srks-explicit {te}, srks-adaptive {ta}");
         assert!(
-            info.rel_residual <= tol,
-            "system {s}: residual {}",
-            info.rel_residual
+            ta <= te,
+            "{storage:?}: srks-adaptive {ta} > srks-explicit {te}"
         );
-        let e = rel_err(u, &direct[s]);
-        assert!(e <= 1e-5, "system {s}: error {e} against the direct solve");
-        assert_eq!(info.strategy, Some(Strategy::SrksAdaptive));
+        let tol = Params::default().tol;
+        for (s, (info, u)) in adaptive.infos.iter().zip(&adaptive.solutions).enumerate() {
+            assert!(
+                info.rel_residual <= tol,
+                "{storage:?}, system {s}: residual {}",
+                info.rel_residual
+            );
+            let e = rel_err(u, &direct[s]);
+            assert!(
+                e <= 1e-5,
+                "{storage:?}, system {s}: error {e} against the direct solve"
+            );
+            assert_eq!(info.strategy, Some(Strategy::SrksAdaptive));
+        }
     }
 }
 

@@ -4,8 +4,8 @@ mod common;
 use common::*;
 use krylov_recycle::pcg::{CgWorkspace, PcgParams, pcg};
 use krylov_recycle::{
-    Certificate, CsrMatrix, IdentityPrecond, MatrixError, Params, ProjectorStorage, SequenceSolver,
-    SolveError, StopRule, Strategy, SymBlock,
+    Certificate, CsrMatrix, IdentityPrecond, MatrixError, Params, ProjectorStorage, RitzChoice,
+    SequenceSolver, SolveError, StopRule, Strategy, SymBlock,
 };
 
 const ALL: [Strategy; 6] = [
@@ -193,9 +193,13 @@ fn a_single_precision_projector_solves_as_the_double_one() {
 fn srks_same_system_twice_converges_at_once() {
     let k = laplace2d(60, 60);
     let f = random_vec(k.nrows, 41);
+    // Every Ritz vector of the first solve (δ = ∞, all kept, exact C): they span its
+    // Krylov space, which holds the solution.
     let mut s = SequenceSolver::new(Params {
         strategy: Strategy::Srks,
         delta: f64::INFINITY,
+        ritz_choice: RitzChoice::Converged,
+        projector_storage: ProjectorStorage::Double,
         ..Params::default()
     })
     .unwrap();

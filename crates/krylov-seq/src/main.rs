@@ -108,11 +108,12 @@ struct SolveArgs {
     max_recycled: Option<usize>,
     /// Which converged Ritz vectors SRKS keeps: all of them (the paper), or those at the
     /// ends of the spectrum that pay for the projector's cost.
-    #[arg(long, value_enum, default_value_t = RitzArg::Converged)]
+    #[arg(long, value_enum, default_value_t = RitzArg::Paying)]
     ritz: RitzArg,
-    /// How SRKS stores the projector's C and CᵀK for the iterations: f64, or an f32 copy
-    /// made once per system (half the bytes).
-    #[arg(long, value_enum, default_value_t = ProjectorArg::F64)]
+    /// How SRKS stores the projector's Ritz vectors C for the iterations: f64, or f32 (C
+    /// rounded to f32 values, an exact basis of its own; CᵀK stays f64): a quarter fewer
+    /// bytes per iteration, the same projector.
+    #[arg(long, value_enum, default_value_t = ProjectorArg::F32)]
     projector: ProjectorArg,
     /// srks-explicit: recompute CᵀK and CᵀKC from K every this many systems.
     #[arg(long)]

@@ -56,6 +56,13 @@ pub(super) fn header(paper: &Paper, machine: &Machine, sections: &[Section]) -> 
          `results/reproduce-quick/` (quick steps) and `results/reproduce/` (full steps), \
          not committed; figures in `docs/figures/`."
     );
+    let _ = writeln!(
+        s,
+        "- SRKS and SRKS-explicit run the paper's Algorithm 3: every converged Ritz vector \
+         kept, `C` in `f64` (`--ritz converged --projector f64`; `crack run` itself \
+         defaults to `--ritz paying --projector f32`, see `docs/performance.md`). A \
+         command below without these two options was run when they were the defaults."
+    );
     modes(&mut s, paper, sections);
     differences(&mut s, paper);
     s
