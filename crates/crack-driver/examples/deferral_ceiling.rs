@@ -7,8 +7,9 @@
 //! discussed in `docs/performance.md`, "Below the floor"). This program measures the
 //! ceiling of that idea, as if the bound were perfect: it runs the elastic-prediction
 //! sequence with an updated nested-dissection factor and, at each step, counts the
-//! entries of L outside the columns that hold a dof of a bond with λ_b ≤ m·λ* and their
-//! ancestors (the columns a backward solve must still compute).
+//! entries of L outside the columns that hold a dof of a bond with λ_b ≤ m·λ* or of the
+//! last broken bond (whose columns of L changed), and their ancestors: the columns a
+//! backward solve must still compute.
 //!
 //! The reaction is left out of the hot set (it can be had exactly from the forward
 //! solution, `fᵀu = ‖L⁻¹f‖²`); set `WITH_LOADED=1` to count the bonds at loaded
@@ -110,6 +111,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut u = vec![0.0; k.nrows];
     let mut u_full = vec![0.0; p.dofmap.n_dofs()];
     let mut done = 0;
+    let mut previous: Option<usize> = None;
     for step in 0..steps {
         u.copy_from_slice(&f);
         chol.solve_in_place(&mut u)?;
@@ -131,6 +133,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for (mi, &m) in MARGINS.iter().enumerate() {
             let tag = u32::try_from(step * MARGINS.len() + mi)?;
             let (mut hot_entries, mut hot_bonds) = (0, 0);
+            // The path of the last change: its columns of L and of the forward solution
+            // changed, so the bound on a stale subtree does not cover them.
+            if let Some(b) = previous {
+                for &d in &p.removal(b).dofs {
+                    hot_entries += tree.mark_path(position[d as usize], tag, &mut marks);
+                }
+            }
             for b in 0..bonds {
                 if factors[b] <= m * lambda || (with_loaded && intact[b] && loaded.contains(&b)) {
                     hot_bonds += 1;
@@ -148,9 +157,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         done += 1;
         intact[weakest] = false;
+        previous = Some(weakest);
         if chol.update(&p.removal(weakest)).is_err() {
             intact[weakest] = true;
             kept.push(weakest);
+            previous = None;
         }
     }
     println!(
