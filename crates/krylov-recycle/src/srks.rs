@@ -130,9 +130,9 @@ impl Projector {
         self.storage = storage;
         self.low_c.clear();
         if storage == ProjectorStorage::Single {
-            for v in &mut self.c {
-                *v = f64::from(*v as f32);
-            }
+            let mut c = std::mem::take(&mut self.c);
+            self.admit(&mut c);
+            self.c = c;
             self.valid = false;
         }
     }

@@ -173,20 +173,14 @@ fn adaptive_beats_explicit_and_matches_direct() {
             ta <= te,
             "{storage:?}: srks-adaptive {ta} > srks-explicit {te}"
         );
-        let tol = Params::default().tol;
-        for (s, (info, u)) in adaptive.infos.iter().zip(&adaptive.solutions).enumerate() {
-            assert!(
-                info.rel_residual <= tol,
-                "{storage:?}, system {s}: residual {}",
-                info.rel_residual
-            );
-            let e = rel_err(u, &direct[s]);
-            assert!(
-                e <= 1e-5,
-                "{storage:?}, system {s}: error {e} against the direct solve"
-            );
-            assert_eq!(info.strategy, Some(Strategy::SrksAdaptive));
-        }
+        let p = with(Strategy::SrksAdaptive);
+        check_contract(&format!("{storage:?}"), &p, &adaptive, &direct);
+        assert!(
+            adaptive
+                .infos
+                .iter()
+                .all(|i| i.strategy == Some(Strategy::SrksAdaptive))
+        );
     }
 }
 
