@@ -85,6 +85,7 @@ pub mod criterion;
 pub mod dirichlet;
 pub mod element;
 pub mod model;
+pub mod patch;
 pub mod section;
 pub mod strength;
 
@@ -100,6 +101,7 @@ pub use criterion::{
 pub use dirichlet::full_displacement;
 pub use element::BeamElement;
 pub use model::{BeamModel, BeamOptions, Neighbour};
+pub use patch::{Patch, patch_sensitivity};
 pub use strength::{StrengthLaw, strength_factors};
 
 /// Beam material, the same for all beams (paper 2.1).
