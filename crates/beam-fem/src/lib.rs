@@ -13,6 +13,8 @@
 //!   those of [`cholesky_updown`], which the solvers read;
 //! * bond strains and relative rotations, the breaking criterion of eq. \[1\] and the
 //!   elastic-prediction search `α_min` (paper section 2.2.2, step 3) ([`criterion`]);
+//! * bounds on how far a bond's strain and relative rotation move per unit energy of a
+//!   displacement change, over the beams of its patch ([`patch`]);
 //! * per-bond random factors on the breaking thresholds, uniform or Weibull of unit mean
 //!   ([`strength`]);
 //! * a calibration of `(E_b, inertia_factor)` against macroscopic `(E, ν)` from a

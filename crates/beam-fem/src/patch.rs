@@ -1,7 +1,7 @@
 //! How far a bond's strain and relative rotation can move per unit energy of a
 //! displacement change, bounded over the bond's patch of neighbouring beams.
 //!
-//! [`kinematic_sensitivity`](crate::kinematic_sensitivity) bounds `|g·d|` for the row `g`
+//! [`kinematic_sensitivity`] bounds `|g·d|` for the row `g`
 //! of a measure (strain, relative rotation) by `√(gᵀ K_e⁺ g) ‖d‖_K`, with the beam's own
 //! matrix `K_e ⪯ K`. The sliver facets of a random Voronoi tessellation give beams of tiny
 //! section, and for those the bound is useless (a relative rotation of 10² per unit
