@@ -1,44 +1,50 @@
 //! How much of the backward solve a deferred solve skips with a rigorous bound.
 //!
 //! `deferral_ceiling` counts what a perfect bound would let a backward solve skip. This
-//! program runs the deferral itself, with the energy bound below, beside exact solves that
-//! check it, and counts the entries of L the deferred solve would read.
+//! program runs the deferral itself, beside an exact solve of every system that checks
+//! it, and counts the entries of L the deferred solve would read.
 //!
 //! # The deferred solve
-//! Let `T` be a subtree of the elimination tree (column level) and `S` the rows of its
-//! columns outside it (the pattern of its root). Then `u_T = K_TT⁻¹ (f_T − K_TS u_S)`, so
-//! while no change touches `T` (every change's path avoids it) its values can be left as
-//! they were when last exact, `u_T⁰`, with the boundary values `u_S⁰` of that time: the
-//! true values are `u_T⁰ + x*`, `x*` the discrete harmonic extension into `T` of
-//! `Δ = u_S − u_S⁰`. At each step:
+//! Let `T` be a subtree of the column elimination tree and `S` the rows of its columns
+//! outside it (the pattern of its root). While no change touches `T` (no broken bond has
+//! a dof in it), `u_T = K_TT⁻¹ (f_T − K_TS u_S)` with the same `K_TT`, `K_TS`, `f_T`, so
+//! its values can stay those of the system at which it was last exact, `u_T⁰`, with the
+//! boundary values of that system `u_S⁰` (the *level* `T`): the true values are
+//! `u_T⁰ + x*`, `x*` the discrete harmonic extension into `T` of `δ = u_S − u_S⁰`.
+//! Levels nest: a level whose boundary lies inside a newer level keeps the `δ` it had when
+//! that level was made (frozen), and its true values are the sum of its own extension
+//! and the enclosing levels'. At each system:
 //! 1. `C`, the columns computed, is the path of the last broken bond (its columns of L
-//!    changed) and the ancestors of the dofs of every bond whose last known factor is
-//!    within `m·λ*` (the margin `m` is the program's argument).
-//! 2. A stale subtree that meets `C`, or that hangs below a stale subtree to be (its
-//!    parent left `C`), is first brought up to date (a backward solve of it with the
-//!    boundary change `Δ`: its entries of L are read once). Every other subtree hanging
-//!    off `C` is left stale.
-//! 3. The bound: for any rigid motion `r`, the energy of `x* − r` over the bonds
-//!    touching `T` is at most `B = Σ e_b(Δ − r)` over the bonds between `T` and the rest
-//!    (their `T` end held at zero; prescribed dofs do not move), since `x*` minimises the
-//!    energy of those bonds among all extensions and their energy at `x*` is ≥ 0. `r` is
-//!    the least-squares fit (3 or 6 parameters). Each bond touching `T` then has
-//!    `|δε| ≤ s_ε √B`, `|δθ| ≤ s_θ √B` about its kinematics at `u_T⁰ + r`
-//!    ([`beam_fem::kinematic_sensitivity`]), so its factor is at least
-//!    `λ(|ε| + s_ε √B, θ + s_θ √B)`.
-//! 4. λ* is the smallest factor of the bonds with every dof computed. A stale subtree
-//!    whose lowest bound is not above λ* is brought up to date (its entries read), in
-//!    the order of those bounds, lowering λ* when one of its bonds is weaker.
+//!    changed) and the ancestors of every bond whose factor at the last system was known
+//!    and within `m·λ*` (the margin `m` is the program's argument). The columns of `C`
+//!    inside a level are first brought to the last system's values, top down (each
+//!    reads its column of L; the level's root moves down, a branch makes new levels).
+//! 2. Every subtree hanging off `C` that is not a level already becomes one.
+//! 3. Energy bound of a level: for any rigid motion `r`, the energy of `x* − r` over the
+//!    bonds touching `T` is at most `B = Σ e_b(δ − r)` over the bonds between `T` and the
+//!    rest (their `T` end held at zero; prescribed dofs do not move), since `x*` minimises
+//!    the energy of those bonds among all extensions and their energy at `x*` is ≥ 0; `r`
+//!    is the least-squares fit. A bond's strain and relative rotation then lie within
+//!    `s·Σ √B` (the sum over the levels holding it, plus 10⁻¹⁰ of the solution's energy
+//!    norm for the rounding of the solves) of their values at `u⁰ + Σ r`, with the
+//!    sensitivity `s` of [`beam_fem::patch_sensitivity`] (`PATCH=common`, or `beam` for
+//!    [`beam_fem::kinematic_sensitivity`]), which bounds its factor from below.
+//! 4. λ* is the smallest factor of the bonds whose dofs are all computed. While a level
+//!    holds a bond whose bound is not above λ*, the outermost level around it is split:
+//!    its top chain of columns is computed, its children become levels of its own `u⁰`.
 //!
-//! The exact solution of every step checks the result: the bond chosen must be the
+//! The exact solution of every system checks the result: the bond chosen must be the
 //! exact weakest, and every bound must hold. The reaction is taken as known (from the
 //! forward solution, `fᵀu = ‖L⁻¹f‖²`); a break that would cut a fragment loose is refused
 //! and the bond kept, as in `deferral_ceiling`.
 //!
 //! ```sh
 //! cargo run --release -p crack-driver --example deferral_bound -- pa 361 1.2
-//! cargo run --release -p crack-driver --example deferral_bound -- pb 600 1.2 20,20,20
+//! cargo run --release -p crack-driver --example deferral_bound -- pb 400 1.2 20,20,20
 //! ```
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 use beam_fem::{BreakingCriterion, KinematicSensitivity, Patch};
 use crack_driver::config::RunConfig;
@@ -91,25 +97,6 @@ impl Tree {
     /// Rows of column `j` below the diagonal (the boundary of the subtree rooted at `j`).
     fn pattern(&self, j: usize) -> &[usize] {
         &self.row_idx[self.col_ptr[j] + 1..self.col_ptr[j + 1]]
-    }
-
-    fn subtree(&self, root: usize) -> Vec<usize> {
-        let mut out = vec![root];
-        let mut i = 0;
-        while i < out.len() {
-            out.extend_from_slice(&self.children[out[i]]);
-            i += 1;
-        }
-        out
-    }
-
-    /// The columns from `root` down to the first one with other than one child.
-    fn chain(&self, root: usize) -> Vec<usize> {
-        let mut out = vec![root];
-        while let [only] = self.children[*out.last().expect("non-empty")][..] {
-            out.push(only);
-        }
-        out
     }
 }
 
@@ -189,158 +176,374 @@ impl Ctx<'_> {
     }
 }
 
-/// A subtree whose values are those of the step when it was last exact.
-struct Stale {
+/// A level: a subtree left at the values of the system at which it was last exact.
+#[derive(Default)]
+struct Level {
     root: usize,
-    columns: Vec<usize>,
-    entries: usize,
-    /// The boundary values (at the pattern of `root`) of that step.
+    alive: bool,
+    /// Boundary values (on the pattern of `root`) of that system.
     boundary: Vec<f64>,
-    /// Intact bonds whose first column is in the subtree.
+    /// `δ` frozen when the level's boundary went inside a newer level.
+    frozen: Option<Vec<f64>>,
+    /// The enclosing level (`NONE`: the boundary is computed).
+    parent: u32,
+    /// Rigid fit, its origin and `√B`, kept while frozen.
+    fit: Vec<f64>,
+    x0: [f64; 3],
+    root_b: f64,
+    cached: bool,
+    /// `Σ √B` over this level and the enclosing ones.
+    acc: f64,
+    /// Intact bonds whose first column's innermost level is this one; their bounds.
     touching: Vec<usize>,
-    /// Per touching bond, the lower bound of its factor; and their minimum.
     lows: Vec<f64>,
-    low: f64,
+    /// Bonds crossing the level's boundary (first column within it, a dof outside).
+    crossing: Vec<usize>,
+    version: u32,
 }
 
-/// The mutable vectors of the deferral.
-struct Values {
-    owner: Vec<u32>,
-    /// Free dofs: exact on computed columns, of the last exact step on stale ones.
-    stored: Vec<f64>,
-    /// All dofs: `stored` with the prescribed values (the evaluation point of the bounds
-    /// outside the subtree being bounded).
-    eval: Vec<f64>,
-    /// Scratch: the boundary change of one subtree, per free dof.
-    delta: Vec<f64>,
-}
-
-impl Values {
-    fn set(&mut self, cx: &Ctx<'_>, d: usize, v: f64) {
-        self.stored[d] = v;
-        self.eval[cx.global[d]] = v;
-    }
-}
-
-/// Lower bounds of the factors of the bonds touching stale subtree `s` (its id `id`),
-/// from the energy bound of its boundary change (module doc, step 3).
-fn bound(
-    cx: &Ctx<'_>,
-    s: &mut Stale,
-    id: u32,
-    v: &mut Values,
-    u: &[f64],
-    sensitivity: &[KinematicSensitivity],
-    kept: &[usize],
-    solution_norm: f64,
-) -> (f64, f64) {
-    let (p, nr, m) = (cx.p, cx.nr, 2 * cx.dpp);
-    let pattern = cx.tree.pattern(s.root);
-    for (&j, &b) in pattern.iter().zip(&s.boundary) {
-        let d = cx.perm[j];
-        v.delta[d] = u[d] - b;
-    }
-    let owner = &v.owner;
-    let inside = |g: usize| cx.col_of_dof[g] != NONE && owner[cx.col_of_dof[g] as usize] == id;
-    let boundary_bonds: Vec<usize> = s
-        .touching
-        .iter()
-        .copied()
-        .filter(|&b| cx.dofs(b).any(|g| !inside(g)))
-        .collect();
-    let mut x0 = [0.0; 3];
-    for &b in &boundary_bonds {
-        let e = p.model.element(b);
-        for q in 0..3 {
-            x0[q] += p.lattice.nuclei[e.i as usize][q] / boundary_bonds.len() as f64;
-        }
-    }
-    let delta = &v.delta;
-    let local = |b: usize, c: &[f64]| -> Vec<f64> {
-        cx.dofs(b)
-            .map(|g| {
-                if inside(g) {
-                    0.0
-                } else {
-                    let dv = p.dofmap.free_index[g].map_or(0.0, |fi| delta[fi as usize]);
-                    dv - (0..nr).map(|q| c[q] * cx.rigid(g, x0, q)).sum::<f64>()
-                }
-            })
-            .collect()
-    };
-    let mut a = vec![0.0; nr * nr];
-    let mut rhs = vec![0.0; nr];
-    let zero = vec![0.0; nr];
-    for &b in &boundary_bonds {
-        let w = local(b, &zero);
-        let g: Vec<usize> = cx.dofs(b).collect();
-        let basis: Vec<Vec<f64>> = (0..nr)
-            .map(|q| {
-                g.iter()
-                    .map(|&gi| if inside(gi) { 0.0 } else { cx.rigid(gi, x0, q) })
-                    .collect()
-            })
-            .collect();
-        let kb = &cx.stiffness[b];
-        let kx = |x: &[f64]| -> Vec<f64> {
-            (0..m)
-                .map(|r| (0..m).map(|c| kb[r * m + c] * x[c]).sum())
-                .collect()
-        };
-        let kw = kx(&w);
-        for q in 0..nr {
-            let kq = kx(&basis[q]);
-            rhs[q] += basis[q].iter().zip(&kw).map(|(x, y)| x * y).sum::<f64>();
-            for t in 0..nr {
-                a[q * nr + t] += basis[t].iter().zip(&kq).map(|(x, y)| x * y).sum::<f64>();
-            }
-        }
-    }
-    let c = solve_ridge(&a, &rhs, nr);
-    let energy: f64 = boundary_bonds
-        .iter()
-        .map(|&b| cx.energy(b, &local(b, &c)))
-        .sum();
-    // The rounding of the solves themselves: 1e-10 of the solution's energy norm.
-    let root_e = (energy.max(0.0) * (1.0 + 1e-9)).sqrt() + 1e-10 * solution_norm;
-    // Evaluation point: stored values plus r on the subtree's dofs.
-    let shifted: Vec<usize> = s.columns.iter().map(|&j| cx.global[cx.perm[j]]).collect();
-    for &g in &shifted {
-        let r: f64 = (0..nr).map(|q| c[q] * cx.rigid(g, x0, q)).sum();
-        v.eval[g] += r;
-    }
-    s.lows.clear();
-    s.low = f64::INFINITY;
-    for &b in &s.touching {
-        let l = if p.breakable[b] && !kept.contains(&b) {
-            let kin = beam_fem::bond_kinematics(&p.model, &v.eval, b);
-            let sb = sensitivity[b];
-            p.bond_criterion(b).critical_factor(
-                kin.strain.abs() + sb.strain * root_e,
-                kin.rotation + sb.rotation * root_e,
-            )
-        } else {
-            f64::INFINITY
-        };
-        s.low = s.low.min(l);
-        s.lows.push(l);
-    }
-    for &g in &shifted {
-        let fi = p.dofmap.free_index[g].expect("a column's dof is free") as usize;
-        v.eval[g] = v.stored[fi];
-    }
-    for &j in pattern {
-        v.delta[cx.perm[j]] = 0.0;
-    }
-    (root_e, s.low)
-}
-
-/// Per step: entries of L read, split by cause.
+/// Per system: entries of L read, by cause.
 #[derive(Default, Clone, Copy)]
 struct Reads {
     computed: usize,
-    refreshed: usize,
+    opened: usize,
     split: usize,
+}
+
+/// The deferral's state.
+struct Deferral<'a> {
+    cx: &'a Ctx<'a>,
+    levels: Vec<Level>,
+    /// Innermost level of each column (`NONE`: computed).
+    owner: Vec<u32>,
+    /// Free dofs: exact on computed columns, the level's `u⁰` elsewhere.
+    stored: Vec<f64>,
+    /// All dofs: the evaluation point `u⁰ + Σ r` (prescribed values included).
+    eval: Vec<f64>,
+    /// Scratch per column: a boundary's values, and `δ` per free dof.
+    then: Vec<f64>,
+    delta: Vec<f64>,
+}
+
+impl<'a> Deferral<'a> {
+    fn within(&self, col: usize, level: u32) -> bool {
+        let mut id = self.owner[col];
+        while id != NONE {
+            if id == level {
+                return true;
+            }
+            id = self.levels[id as usize].parent;
+        }
+        false
+    }
+
+    fn dof_within(&self, g: usize, level: u32) -> bool {
+        let c = self.cx.col_of_dof[g];
+        c != NONE && self.within(c as usize, level)
+    }
+
+    fn refresh_parents(&mut self) {
+        let tree = &self.cx.tree;
+        for id in 0..self.levels.len() {
+            if self.levels[id].alive {
+                let p = tree.parent[self.levels[id].root];
+                let level = &mut self.levels[id];
+                level.parent = if p == usize::MAX { NONE } else { self.owner[p] };
+                if level.parent == NONE && level.frozen.is_some() {
+                    // Its boundary is computed again: δ is live.
+                    level.frozen = None;
+                    level.cached = false;
+                }
+            }
+        }
+    }
+
+    fn outermost(&self, mut id: u32) -> u32 {
+        while self.levels[id as usize].parent != NONE {
+            id = self.levels[id as usize].parent;
+        }
+        id
+    }
+
+    /// A new level rooted at `root` over the columns below it that are computed or
+    /// `of` (stopping at other levels, which it then encloses).
+    fn make_level(&mut self, root: usize, of: u32, boundary: Vec<f64>) -> u32 {
+        let id = self.levels.len() as u32;
+        let mut stack = vec![root];
+        while let Some(j) = stack.pop() {
+            self.owner[j] = id;
+            stack.extend(
+                self.cx.tree.children[j]
+                    .iter()
+                    .filter(|&&c| self.owner[c] == of),
+            );
+        }
+        self.levels.push(Level {
+            root,
+            alive: true,
+            boundary,
+            parent: NONE,
+            ..Level::default()
+        });
+        id
+    }
+
+    /// Column `c`, the root of an outermost level, takes `value`: the level's root moves
+    /// to its first own child, its other own children become levels of the same `u⁰`.
+    /// Returns how many own children it had.
+    fn open(&mut self, c: usize, value: f64) -> usize {
+        let tree = &self.cx.tree;
+        let l = self.owner[c];
+        debug_assert_eq!(self.levels[l as usize].root, c);
+        for (&j, &b) in tree
+            .pattern(c)
+            .iter()
+            .zip(&self.levels[l as usize].boundary)
+        {
+            self.then[j] = b;
+        }
+        let d = self.cx.perm[c];
+        self.then[c] = self.stored[d];
+        self.set(d, value);
+        self.owner[c] = NONE;
+        let own: Vec<usize> = tree.children[c]
+            .iter()
+            .copied()
+            .filter(|&ch| self.owner[ch] == l)
+            .collect();
+        let boundary_of = |this: &Self, ch: usize| -> Vec<f64> {
+            tree.pattern(ch).iter().map(|&j| this.then[j]).collect()
+        };
+        match own.split_first() {
+            None => self.levels[l as usize].alive = false,
+            Some((&first, rest)) => {
+                let b = boundary_of(self, first);
+                let level = &mut self.levels[l as usize];
+                level.root = first;
+                level.boundary = b;
+                level.frozen = None;
+                level.cached = false;
+                level.version += 1;
+                for &ch in rest {
+                    let b = boundary_of(self, ch);
+                    self.make_level(ch, l, b);
+                }
+            }
+        }
+        own.len()
+    }
+
+    fn set(&mut self, d: usize, v: f64) {
+        self.stored[d] = v;
+        self.eval[self.cx.global[d]] = v;
+    }
+
+    /// Rigid fit and `√B` of level `id` from its `δ` (module doc, step 3).
+    fn fit(&mut self, id: usize) {
+        let (cx, nr) = (self.cx, self.cx.nr);
+        let level = &self.levels[id];
+        if level.cached {
+            return;
+        }
+        let pattern = cx.tree.pattern(level.root);
+        for (q, &j) in pattern.iter().enumerate() {
+            let d = cx.perm[j];
+            self.delta[d] = match &level.frozen {
+                Some(f) => f[q],
+                None => self.stored[d] - level.boundary[q],
+            };
+        }
+        let me = id as u32;
+        let inside = |g: usize| self.dof_within(g, me);
+        let crossing = &level.crossing;
+        let mut x0 = [0.0; 3];
+        for &b in crossing {
+            let e = cx.p.model.element(b);
+            for (q, x) in x0.iter_mut().enumerate() {
+                *x += cx.p.lattice.nuclei[e.i as usize][q] / crossing.len() as f64;
+            }
+        }
+        let delta = &self.delta;
+        let local = |b: usize, c: &[f64]| -> Vec<f64> {
+            cx.dofs(b)
+                .map(|g| {
+                    if inside(g) {
+                        0.0
+                    } else {
+                        let dv = cx.p.dofmap.free_index[g].map_or(0.0, |fi| delta[fi as usize]);
+                        dv - (0..nr).map(|q| c[q] * cx.rigid(g, x0, q)).sum::<f64>()
+                    }
+                })
+                .collect()
+        };
+        let m = 2 * cx.dpp;
+        let mut a = vec![0.0; nr * nr];
+        let mut rhs = vec![0.0; nr];
+        let zero = vec![0.0; nr];
+        for &b in crossing {
+            let w = local(b, &zero);
+            let g: Vec<usize> = cx.dofs(b).collect();
+            let basis: Vec<Vec<f64>> = (0..nr)
+                .map(|q| {
+                    g.iter()
+                        .map(|&gi| if inside(gi) { 0.0 } else { cx.rigid(gi, x0, q) })
+                        .collect()
+                })
+                .collect();
+            let kb = &cx.stiffness[b];
+            let kx = |x: &[f64]| -> Vec<f64> {
+                (0..m)
+                    .map(|r| (0..m).map(|c| kb[r * m + c] * x[c]).sum())
+                    .collect()
+            };
+            let kw = kx(&w);
+            for q in 0..nr {
+                let kq = kx(&basis[q]);
+                rhs[q] += basis[q].iter().zip(&kw).map(|(x, y)| x * y).sum::<f64>();
+                for t in 0..nr {
+                    a[q * nr + t] += basis[t].iter().zip(&kq).map(|(x, y)| x * y).sum::<f64>();
+                }
+            }
+        }
+        let fit = solve_ridge(&a, &rhs, nr);
+        let energy: f64 = crossing
+            .iter()
+            .map(|&b| cx.energy(b, &local(b, &fit)))
+            .sum();
+        for &j in pattern {
+            self.delta[cx.perm[j]] = 0.0;
+        }
+        let level = &mut self.levels[id];
+        level.root_b = (energy.max(0.0) * (1.0 + 1e-9)).sqrt();
+        level.fit = fit;
+        level.x0 = x0;
+        level.cached = level.frozen.is_some();
+    }
+}
+
+/// What a system's certification needs besides the deferral.
+struct Check<'a> {
+    exact: &'a [f64],
+    sensitivity: &'a [KinematicSensitivity],
+    kept: &'a [usize],
+    intact: &'a [bool],
+    rounding: f64,
+}
+
+impl Deferral<'_> {
+    /// Classifies the intact bonds of the levels in `ids` (all levels if `None`), fits
+    /// them top down, sets the evaluation point of their columns and bounds their bonds.
+    /// Returns the smallest exact factor among bonds found computed.
+    fn bound(&mut self, ids: Option<&[u32]>, bonds: &[usize], ck: &Check<'_>) -> f64 {
+        let cx = self.cx;
+        let mut lambda = f64::INFINITY;
+        let mut order: Vec<u32> = match ids {
+            Some(ids) => ids.to_vec(),
+            None => (0..self.levels.len() as u32).collect(),
+        };
+        order.retain(|&id| self.levels[id as usize].alive);
+        order.sort_by_key(|&id| Reverse(self.levels[id as usize].root));
+        for &id in &order {
+            let level = &mut self.levels[id as usize];
+            level.touching.clear();
+            if !level.cached {
+                level.crossing.clear();
+            }
+        }
+        for &b in bonds {
+            if !ck.intact[b] {
+                continue;
+            }
+            let Some(first) = cx.first(b) else {
+                lambda = lambda.min(ck.exact[b]);
+                continue;
+            };
+            let mut id = self.owner[first];
+            if id == NONE {
+                lambda = lambda.min(ck.exact[b]);
+                continue;
+            }
+            self.levels[id as usize].touching.push(b);
+            while id != NONE {
+                if cx.dofs(b).all(|g| self.dof_within(g, id)) {
+                    break;
+                }
+                if !self.levels[id as usize].cached {
+                    self.levels[id as usize].crossing.push(b);
+                }
+                id = self.levels[id as usize].parent;
+            }
+        }
+        for &id in &order {
+            self.fit(id as usize);
+            let parent = self.levels[id as usize].parent;
+            let outer = if parent == NONE {
+                ck.rounding
+            } else {
+                self.levels[parent as usize].acc
+            };
+            let level = &mut self.levels[id as usize];
+            level.acc = level.root_b + outer;
+        }
+        // Evaluation point of the levels' own columns.
+        let mut chosen = vec![ids.is_none(); self.levels.len()];
+        for &id in &order {
+            chosen[id as usize] = true;
+        }
+        for j in 0..cx.perm.len() {
+            let mut id = self.owner[j];
+            if id == NONE || !chosen[id as usize] {
+                continue;
+            }
+            let d = cx.perm[j];
+            let g = cx.global[d];
+            let mut shift = 0.0;
+            while id != NONE {
+                let level = &self.levels[id as usize];
+                shift += (0..cx.nr)
+                    .map(|q| level.fit[q] * cx.rigid(g, level.x0, q))
+                    .sum::<f64>();
+                id = level.parent;
+            }
+            self.eval[g] = self.stored[d] + shift;
+        }
+        for &id in &order {
+            let level = &self.levels[id as usize];
+            let lows: Vec<f64> = level
+                .touching
+                .iter()
+                .map(|&b| {
+                    if cx.p.breakable[b] && !ck.kept.contains(&b) {
+                        let kin = beam_fem::bond_kinematics(&cx.p.model, &self.eval, b);
+                        let s = ck.sensitivity[b];
+                        cx.p.bond_criterion(b).critical_factor(
+                            kin.strain.abs() + s.strain * level.acc,
+                            kin.rotation + s.rotation * level.acc,
+                        )
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect();
+            self.levels[id as usize].lows = lows;
+        }
+        lambda
+    }
+
+    /// Levels whose outermost enclosing level is `top`.
+    fn region(&self, top: u32) -> Vec<u32> {
+        (0..self.levels.len() as u32)
+            .filter(|&id| self.levels[id as usize].alive && self.outermost(id) == top)
+            .collect()
+    }
+
+    fn low(&self, id: u32) -> f64 {
+        self.levels[id as usize]
+            .lows
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -421,21 +624,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Ok("common") => Some(Patch::Common),
         _ => Some(Patch::Neighbours),
     };
-    let split = std::env::var_os("NO_SPLIT").is_none();
     let sense = |intact: &[bool], b: usize| match patch {
         Some(kind) => beam_fem::patch_sensitivity(&p.model, intact, b, kind),
         None => beam_fem::kinematic_sensitivity(&p.model, b),
     };
     let mut sensitivity: Vec<_> = (0..bonds).map(|b| sense(&intact, b)).collect();
 
-    let mut v = Values {
+    let mut z = Deferral {
+        cx: &cx,
+        levels: Vec::new(),
         owner: vec![NONE; n],
         stored: vec![0.0; n],
         eval: vec![0.0; p.dofmap.n_dofs()],
+        then: vec![0.0; n],
         delta: vec![0.0; n],
     };
-    p.full_displacement_into(&v.stored, 1.0, &mut v.eval);
-    let mut stale: Vec<Stale> = Vec::new();
+    p.full_displacement_into(&z.stored, 1.0, &mut z.eval);
+    let all_bonds: Vec<usize> = (0..bonds).collect();
     let mut in_c = vec![u32::MAX; n];
     let mut u_prev = vec![0.0; n];
     let mut u = vec![0.0; n];
@@ -444,120 +649,87 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut kept = Vec::new();
     let mut previous: Option<usize> = None;
     let mut totals = Reads::default();
-    let (mut done, mut violations, mut wrong, mut stale_count) = (0usize, 0usize, 0usize, 0usize);
+    let (mut done, mut violations, mut wrong, mut level_count) = (0usize, 0usize, 0usize, 0usize);
+    let clock = std::time::Instant::now();
+    let mut bound_s = 0.0;
     for step in 0..steps {
         u.copy_from_slice(&f);
         chol.solve_in_place(&mut u)?;
         let tag = step as u32;
         let mut reads = Reads::default();
+        // 1. The computed columns, and those of them inside levels brought to the last
+        // system's values, top down.
+        let mut seeds: Vec<usize> = near.clone();
+        seeds.extend(previous);
         if step == 0 {
             in_c.fill(tag);
-            reads.computed = tree.total;
-        } else {
-            // 1. The computed columns.
-            let mut seeds: Vec<usize> = near.clone();
-            seeds.extend(previous);
-            for &b in &seeds {
-                for g in cx.dofs(b) {
-                    let mut j = cx.col_of_dof[g] as usize;
-                    if cx.col_of_dof[g] == NONE {
-                        continue;
-                    }
-                    while j != usize::MAX && in_c[j] != tag {
-                        in_c[j] = tag;
-                        reads.computed += tree.entries(j);
-                        j = tree.parent[j];
-                    }
-                }
-            }
-            // 2. Stale subtrees that meet C are brought to the previous step's values.
-            // One whose parent left C keeps its values if the chain of columns from it
-            // up to C costs less than it: the chain joins C; otherwise it is brought
-            // up to date too (a stale subtree's boundary must be exact).
-            let mut order: Vec<usize> = (0..stale.len()).collect();
-            order.sort_by_key(|&i| (std::cmp::Reverse(stale[i].entries), stale[i].root));
-            let mut keep = vec![true; stale.len()];
-            for &i in &order {
-                let s = &stale[i];
-                if s.columns.iter().any(|&j| in_c[j] == tag) {
-                    keep[i] = false;
+        }
+        for &b in &seeds {
+            for g in cx.dofs(b) {
+                if cx.col_of_dof[g] == NONE {
                     continue;
                 }
-                let mut chain = Vec::new();
-                let mut j = tree.parent[s.root];
+                let mut j = cx.col_of_dof[g] as usize;
                 while j != usize::MAX && in_c[j] != tag {
-                    chain.push(j);
+                    in_c[j] = tag;
                     j = tree.parent[j];
                 }
-                let cost: usize = chain.iter().map(|&j| tree.entries(j)).sum();
-                if cost <= s.entries {
-                    reads.computed += cost;
-                    for j in chain {
-                        in_c[j] = tag;
-                    }
-                } else {
-                    keep[i] = false;
-                }
-            }
-            let mut i = 0;
-            stale.retain(|s| {
-                i += 1;
-                if !keep[i - 1] {
-                    reads.refreshed += s.entries;
-                    for &j in &s.columns {
-                        v.owner[j] = NONE;
-                        let d = cx.perm[j];
-                        v.set(&cx, d, u_prev[d]);
-                    }
-                }
-                keep[i - 1]
-            });
-            for (i, s) in stale.iter().enumerate() {
-                for &j in &s.columns {
-                    v.owner[j] = i as u32;
-                }
-            }
-            // New stale subtrees: the others hanging off C.
-            let mut roots: Vec<usize> = Vec::new();
-            for j in 0..n {
-                if in_c[j] == tag {
-                    roots.extend(
-                        tree.children[j]
-                            .iter()
-                            .filter(|&&c| in_c[c] != tag && v.owner[c] == NONE),
-                    );
-                } else if tree.parent[j] == usize::MAX && v.owner[j] == NONE {
-                    roots.push(j);
-                }
-            }
-            for root in roots {
-                let columns = tree.subtree(root);
-                let entries = columns.iter().map(|&j| tree.entries(j)).sum();
-                let boundary = tree
-                    .pattern(root)
-                    .iter()
-                    .map(|&j| u_prev[cx.perm[j]])
-                    .collect();
-                let id = stale.len() as u32;
-                for &j in &columns {
-                    v.owner[j] = id;
-                }
-                stale.push(Stale {
-                    root,
-                    columns,
-                    entries,
-                    boundary,
-                    touching: Vec::new(),
-                    lows: Vec::new(),
-                    low: f64::INFINITY,
-                });
             }
         }
-        // The computed columns take this step's values.
+        let c_cols: Vec<usize> = (0..n).rev().filter(|&j| in_c[j] == tag).collect();
+        for &j in &c_cols {
+            reads.computed += tree.entries(j);
+            if z.owner[j] != NONE {
+                reads.opened += tree.entries(j);
+                z.open(j, u_prev[cx.perm[j]]);
+            }
+        }
+        // 2. New levels hanging off C.
+        let mut roots = Vec::new();
+        for &j in &c_cols {
+            roots.extend(
+                tree.children[j]
+                    .iter()
+                    .filter(|&&c| in_c[c] != tag && z.owner[c] == NONE),
+            );
+        }
+        roots.extend(
+            (0..n)
+                .filter(|&j| tree.parent[j] == usize::MAX && in_c[j] != tag && z.owner[j] == NONE),
+        );
+        let was_outer: Vec<bool> = z
+            .levels
+            .iter()
+            .map(|l| l.alive && l.parent == NONE)
+            .collect();
+        for root in roots {
+            let b = tree
+                .pattern(root)
+                .iter()
+                .map(|&j| z.stored[cx.perm[j]])
+                .collect();
+            z.make_level(root, NONE, b);
+        }
+        z.refresh_parents();
+        for (id, outer) in was_outer.into_iter().enumerate() {
+            let level = &z.levels[id];
+            if outer && level.alive && level.parent != NONE {
+                let frozen = tree
+                    .pattern(level.root)
+                    .iter()
+                    .zip(&level.boundary)
+                    .map(|(&j, &b)| z.stored[cx.perm[j]] - b)
+                    .collect();
+                let level = &mut z.levels[id];
+                level.frozen = Some(frozen);
+                level.cached = false;
+            }
+        }
+        // The computed columns take this system's values.
         for j in 0..n {
-            if v.owner[j] == NONE {
+            if z.owner[j] == NONE {
                 let d = cx.perm[j];
-                v.set(&cx, d, u[d]);
+                z.set(d, u[d]);
             }
         }
         p.full_displacement_into(&u, 1.0, &mut u_full);
@@ -565,138 +737,83 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for &b in &kept {
             exact[b] = f64::INFINITY;
         }
-        let mut lambda = f64::INFINITY;
-        for s in &mut stale {
-            s.touching.clear();
+        let t = std::time::Instant::now();
+        let rounding = 1e-10
+            * u.iter()
+                .zip(&f)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                .max(0.0)
+                .sqrt();
+        let ck = Check {
+            exact: &exact,
+            sensitivity: &sensitivity,
+            kept: &kept,
+            intact: &intact,
+            rounding,
+        };
+        // 3. Bounds.
+        let mut lambda = z.bound(None, &all_bonds, &ck);
+        // 4. Certification.
+        let mut heap = BinaryHeap::new();
+        for id in 0..z.levels.len() as u32 {
+            if z.levels[id as usize].alive {
+                heap.push(Reverse((Low(z.low(id)), id, z.levels[id as usize].version)));
+            }
         }
-        for b in 0..bonds {
-            if !intact[b] {
+        while let Some(Reverse((Low(low), id, version))) = heap.pop() {
+            let level = &z.levels[id as usize];
+            if !level.alive || level.version != version {
                 continue;
             }
-            match cx.first(b).map(|j| v.owner[j]) {
-                Some(id) if id != NONE => stale[id as usize].touching.push(b),
-                _ => lambda = lambda.min(exact[b]),
-            }
-        }
-        let solution_norm = u
-            .iter()
-            .zip(&f)
-            .map(|(a, b)| a * b)
-            .sum::<f64>()
-            .max(0.0)
-            .sqrt();
-        // 3. Bounds of each stale subtree.
-        let mut heap = std::collections::BinaryHeap::new();
-        for id in 0..stale.len() {
-            let (_, low) = bound(
-                &cx,
-                &mut stale[id],
-                id as u32,
-                &mut v,
-                &u,
-                &sensitivity,
-                &kept,
-                solution_norm,
-            );
-            heap.push(std::cmp::Reverse((Low(low), id)));
-        }
-        // 4. Certification: a subtree whose bound does not clear λ* is refreshed, or
-        // split below its top chain of columns (computed) into its child subtrees.
-        let mut dead = vec![false; stale.len()];
-        while let Some(std::cmp::Reverse((Low(low), id))) = heap.pop() {
             if low > lambda * (1.0 + 1e-9) {
                 break;
             }
-            dead[id] = true;
-            let s = std::mem::replace(
-                &mut stale[id],
-                Stale {
-                    root: 0,
-                    columns: Vec::new(),
-                    entries: 0,
-                    boundary: Vec::new(),
-                    touching: Vec::new(),
-                    lows: Vec::new(),
-                    low: f64::INFINITY,
-                },
-            );
-            let chain = if split {
-                tree.chain(s.root)
-            } else {
-                s.columns.clone()
-            };
-            // The values of the last exact step on the pattern of each child subtree.
-            let mut then = std::collections::HashMap::new();
-            for (&j, &b) in tree.pattern(s.root).iter().zip(&s.boundary) {
-                then.insert(j, b);
-            }
-            for &j in &s.columns {
-                then.insert(j, v.stored[cx.perm[j]]);
-            }
-            for &j in &chain {
-                reads.split += tree.entries(j);
-                v.owner[j] = NONE;
-                let d = cx.perm[j];
-                v.set(&cx, d, u[d]);
-            }
-            let last = *chain.last().expect("non-empty");
-            let children: Vec<usize> = if split {
-                tree.children[last].clone()
-            } else {
-                Vec::new()
-            };
-            let mut child_ids = Vec::new();
-            for ch in children {
-                let columns = tree.subtree(ch);
-                let entries = columns.iter().map(|&j| tree.entries(j)).sum();
-                let boundary = tree.pattern(ch).iter().map(|&j| then[&j]).collect();
-                let cid = stale.len() as u32;
-                for &j in &columns {
-                    v.owner[j] = cid;
-                }
-                dead.push(false);
-                child_ids.push(cid as usize);
-                stale.push(Stale {
-                    root: ch,
-                    columns,
-                    entries,
-                    boundary,
-                    touching: Vec::new(),
-                    lows: Vec::new(),
-                    low: f64::INFINITY,
-                });
-            }
-            for &b in &s.touching {
-                match cx.first(b).map(|j| v.owner[j]) {
-                    Some(cid) if cid != NONE => stale[cid as usize].touching.push(b),
-                    _ => lambda = lambda.min(exact[b]),
+            let top = z.outermost(id);
+            let region = z.region(top);
+            let region_bonds: Vec<usize> = region
+                .iter()
+                .flat_map(|&r| z.levels[r as usize].touching.clone())
+                .collect();
+            // Split the outermost level: its top chain of own columns is computed.
+            let before = z.levels.len();
+            loop {
+                let c = z.levels[top as usize].root;
+                reads.split += tree.entries(c);
+                let d = cx.perm[c];
+                let own = z.open(c, u[d]);
+                if own != 1 || tree.children[c].len() != 1 || !z.levels[top as usize].alive {
+                    break;
                 }
             }
-            for cid in child_ids {
-                let (_, low) = bound(
-                    &cx,
-                    &mut stale[cid],
-                    cid as u32,
-                    &mut v,
-                    &u,
-                    &sensitivity,
-                    &kept,
-                    solution_norm,
-                );
-                heap.push(std::cmp::Reverse((Low(low), cid)));
+            z.refresh_parents();
+            let mut affected: Vec<u32> = region
+                .iter()
+                .copied()
+                .chain(before as u32..z.levels.len() as u32)
+                .filter(|&i| z.levels[i as usize].alive)
+                .collect();
+            affected.sort_unstable();
+            affected.dedup();
+            for &i in &affected {
+                z.levels[i as usize].version += 1;
+                z.levels[i as usize].cached &= z.levels[i as usize].frozen.is_some();
+            }
+            lambda = lambda.min(z.bound(Some(&affected), &region_bonds, &ck));
+            for &i in &affected {
+                heap.push(Reverse((Low(z.low(i)), i, z.levels[i as usize].version)));
             }
         }
+        bound_s += t.elapsed().as_secs_f64();
         // Checks against the exact solution.
-        for (s, _) in stale.iter().zip(&dead).filter(|(_, d)| !**d) {
-            for (&b, &l) in s.touching.iter().zip(&s.lows) {
+        for level in z.levels.iter().filter(|l| l.alive) {
+            for (&b, &l) in level.touching.iter().zip(&level.lows) {
                 if exact[b] < l * (1.0 - 1e-9) {
                     violations += 1;
                     if violations <= 12 {
                         eprintln!(
-                            "violation at step {step}: bond {b} exact {:e} bound {:e} (λ* {lambda:e}), subtree of {} columns",
-                            exact[b],
-                            l,
-                            s.columns.len()
+                            "violation at system {step}: bond {b} exact {:e} bound {l:e} (λ* {lambda:e})",
+                            exact[b]
                         );
                     }
                 }
@@ -714,35 +831,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if true_lambda != lambda {
             wrong += 1;
         }
-        let mut id = 0;
-        stale.retain(|_| {
-            id += 1;
-            !dead[id - 1]
-        });
-        for (i, s) in stale.iter().enumerate() {
-            for &j in &s.columns {
-                v.owner[j] = i as u32;
+        // Compact the dead levels.
+        let mut remap = vec![NONE; z.levels.len()];
+        let mut kept_levels = Vec::new();
+        for (id, level) in std::mem::take(&mut z.levels).into_iter().enumerate() {
+            if level.alive {
+                remap[id] = kept_levels.len() as u32;
+                kept_levels.push(level);
             }
         }
-        stale_count += stale.len();
-        // Near bonds for the next step: known exactly and within the margin.
+        z.levels = kept_levels;
+        for o in z.owner.iter_mut() {
+            if *o != NONE {
+                *o = remap[*o as usize];
+            }
+        }
+        z.refresh_parents();
+        level_count += z.levels.len();
+        // Near bonds for the next system: known exactly and within the margin.
         near.clear();
         near.extend((0..bonds).filter(|&b| {
-            exact[b] <= margin * lambda && cx.first(b).is_none_or(|j| v.owner[j] == NONE)
+            exact[b] <= margin * lambda && cx.first(b).is_none_or(|j| z.owner[j] == NONE)
         }));
         totals.computed += reads.computed;
-        totals.refreshed += reads.refreshed;
+        totals.opened += reads.opened;
         totals.split += reads.split;
         if step % 20 == 0 {
             let t = tree.total as f64;
             eprintln!(
-                "{step}: read {:.3} (computed {:.3}, refreshed {:.3}, split {:.3}), {} stale, {} near",
-                (reads.computed + reads.refreshed + reads.split) as f64 / t,
+                "{step}: read {:.3} (computed {:.3}, opened {:.3}, split {:.3}), {} levels, {} near, {:.0} s",
+                (reads.computed + reads.opened + reads.split) as f64 / t,
                 reads.computed as f64 / t,
-                reads.refreshed as f64 / t,
+                reads.opened as f64 / t,
                 reads.split as f64 / t,
-                stale.len(),
-                near.len()
+                z.levels.len(),
+                near.len(),
+                clock.elapsed().as_secs_f64()
             );
         }
         done += 1;
@@ -778,19 +902,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let t = (tree.total * done.max(1)) as f64;
     println!(
-        "{name}: {done} steps, margin {margin}, nnz(L) {}, {} breaks refused, sensitivity {patch:?} (None: the beam alone), split {split}",
+        "{name}: {done} systems, margin {margin}, nnz(L) {}, {} breaks refused, sensitivity {patch:?} (None: the beam alone)",
         tree.total,
         kept.len()
     );
     println!(
-        "mean share of L read: {:.3} (computed {:.3}, refreshed {:.3}, split {:.3}); {:.1} stale subtrees per step",
-        (totals.computed + totals.refreshed + totals.split) as f64 / t,
+        "mean share of L read: {:.3} (computed {:.3}, opened {:.3}, split {:.3}); {:.1} levels per system; bounds {:.1} ms per system",
+        (totals.computed + totals.opened + totals.split) as f64 / t,
         totals.computed as f64 / t,
-        totals.refreshed as f64 / t,
+        totals.opened as f64 / t,
         totals.split as f64 / t,
-        stale_count as f64 / done.max(1) as f64
+        level_count as f64 / done.max(1) as f64,
+        1e3 * bound_s / done.max(1) as f64
     );
-    println!("bound violations: {violations}; steps whose λ* differs from the exact one: {wrong}");
+    println!(
+        "bound violations: {violations}; systems whose λ* differs from the exact one: {wrong}"
+    );
     Ok(())
 }
 
