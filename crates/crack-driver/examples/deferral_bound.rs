@@ -46,59 +46,13 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+mod common;
+
 use beam_fem::{BreakingCriterion, KinematicSensitivity, Patch};
-use crack_driver::config::RunConfig;
+use common::Tree;
 use crack_driver::model::Problem;
-use krylov_recycle::cholesky_updown::{UpdatableCholesky, UpdownParams, ordering::FillOrdering};
 
 const NONE: u32 = u32::MAX;
-
-/// The column elimination tree: parent, children, pattern and entries per column.
-struct Tree {
-    parent: Vec<usize>,
-    children: Vec<Vec<usize>>,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    total: usize,
-}
-
-impl Tree {
-    fn of(chol: &UpdatableCholesky) -> Self {
-        let (col_ptr, row_idx, _) = chol.factor_csc();
-        let n = col_ptr.len() - 1;
-        let parent: Vec<usize> = (0..n)
-            .map(|j| {
-                if col_ptr[j + 1] - col_ptr[j] > 1 {
-                    row_idx[col_ptr[j] + 1]
-                } else {
-                    usize::MAX
-                }
-            })
-            .collect();
-        let mut children = vec![Vec::new(); n];
-        for (j, &p) in parent.iter().enumerate() {
-            if p != usize::MAX {
-                children[p].push(j);
-            }
-        }
-        Self {
-            parent,
-            children,
-            total: row_idx.len(),
-            col_ptr,
-            row_idx,
-        }
-    }
-
-    fn entries(&self, j: usize) -> usize {
-        self.col_ptr[j + 1] - self.col_ptr[j]
-    }
-
-    /// Rows of column `j` below the diagonal (the boundary of the subtree rooted at `j`).
-    fn pattern(&self, j: usize) -> &[usize] {
-        &self.row_idx[self.col_ptr[j] + 1..self.col_ptr[j + 1]]
-    }
-}
 
 /// What the bounds read: the problem, the factor's tree and orderings.
 struct Ctx<'a> {
@@ -140,31 +94,7 @@ impl Ctx<'_> {
     fn rigid(&self, g: usize, x0: [f64; 3], q: usize) -> f64 {
         let x = self.p.lattice.nuclei[g / self.dpp];
         let r = [x[0] - x0[0], x[1] - x0[1], x[2] - x0[2]];
-        let one = |c: bool| f64::from(u8::from(c));
-        let d = g % self.dpp;
-        if self.dim == 2 {
-            return match (q, d) {
-                (0, 0) | (1, 1) | (2, 2) => 1.0,
-                (2, 0) => -r[1],
-                (2, 1) => r[0],
-                _ => 0.0,
-            };
-        }
-        match (q < 3, d < 3) {
-            (true, true) | (false, false) => one(q == d),
-            (true, false) => 0.0,
-            // (e_{q−3} × r)[d]
-            (false, true) => {
-                let (a, b) = ((q - 2) % 3, (q - 1) % 3);
-                if d == a {
-                    -r[b]
-                } else if d == b {
-                    r[a]
-                } else {
-                    0.0
-                }
-            }
-        }
+        crack_driver::rigid::value(self.dim, q, (g % self.dpp) as u8, r, 1.0)
     }
 
     fn energy(&self, b: usize, w: &[f64]) -> f64 {
@@ -208,6 +138,20 @@ struct Reads {
     computed: usize,
     opened: usize,
     split: usize,
+}
+
+impl Reads {
+    /// The reads as shares of `total` entries: all, then by cause.
+    fn shares(&self, total: f64) -> String {
+        let share = |x: usize| x as f64 / total;
+        format!(
+            "{:.3} (computed {:.3}, opened {:.3}, split {:.3})",
+            share(self.computed + self.opened + self.split),
+            share(self.computed),
+            share(self.opened),
+            share(self.split)
+        )
+    }
 }
 
 /// The deferral's state.
@@ -552,28 +496,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let name = args.get(1).ok_or(usage)?;
     let steps: usize = args.get(2).ok_or(usage)?.parse()?;
     let margin: f64 = args.get(3).ok_or(usage)?.parse()?;
-    let mut config = RunConfig::builtin(name)?;
-    if let Some(cells) = args.get(4) {
-        let cells = cells
-            .split(',')
-            .map(str::parse)
-            .collect::<Result<Vec<u32>, _>>()?;
-        config.scale_cells(&cells)?;
-    }
-    let p = Problem::build(&config)?;
+    let p = common::problem(name, args.get(4))?;
     let dim = p.lattice.dim;
     let dpp = p.dofmap.dofs_per_particle;
     let bonds = p.lattice.bonds.len();
     let mut intact = vec![true; bonds];
     let k = p.stiffness(&intact);
     let f = p.load(&intact);
-    let params = UpdownParams {
-        ordering: FillOrdering::NestedDissection,
-        rollback: true,
-        threads: 2,
-        ..UpdownParams::default()
-    };
-    let mut chol = UpdatableCholesky::with_params(&k, params)?;
+    let mut chol = common::nested_factor(&k)?;
     let n = k.nrows;
     drop(k);
     let perm = chol.permutation().to_vec();
@@ -857,13 +787,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         totals.opened += reads.opened;
         totals.split += reads.split;
         if step % 20 == 0 {
-            let t = tree.total as f64;
             eprintln!(
-                "{step}: read {:.3} (computed {:.3}, opened {:.3}, split {:.3}), {} levels, {} near, {:.0} s",
-                (reads.computed + reads.opened + reads.split) as f64 / t,
-                reads.computed as f64 / t,
-                reads.opened as f64 / t,
-                reads.split as f64 / t,
+                "{step}: read {}, {} levels, {} near, {:.0} s",
+                reads.shares(tree.total as f64),
                 z.levels.len(),
                 near.len(),
                 clock.elapsed().as_secs_f64()
@@ -871,13 +797,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         done += 1;
         u_prev.copy_from_slice(&u);
-        intact[weakest] = false;
-        previous = Some(weakest);
-        if chol.update(&p.removal(weakest)).is_err() {
-            intact[weakest] = true;
-            kept.push(weakest);
-            previous = None;
-        } else {
+        previous = common::break_or_keep(&mut chol, &p, &mut intact, &mut kept, weakest)
+            .then_some(weakest);
+        if previous.is_some() {
             // Patches that held the broken bond lose it.
             let e = p.model.element(weakest);
             let mut around: Vec<usize> = Vec::new();
@@ -900,18 +822,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
-    let t = (tree.total * done.max(1)) as f64;
     println!(
         "{name}: {done} systems, margin {margin}, nnz(L) {}, {} breaks refused, sensitivity {patch:?} (None: the beam alone)",
         tree.total,
         kept.len()
     );
     println!(
-        "mean share of L read: {:.3} (computed {:.3}, opened {:.3}, split {:.3}); {:.1} levels per system; bounds {:.1} ms per system",
-        (totals.computed + totals.opened + totals.split) as f64 / t,
-        totals.computed as f64 / t,
-        totals.opened as f64 / t,
-        totals.split as f64 / t,
+        "mean share of L read: {}; {:.1} levels per system; bounds {:.1} ms per system",
+        totals.shares((tree.total * done.max(1)) as f64),
         level_count as f64 / done.max(1) as f64,
         1e3 * bound_s / done.max(1) as f64
     );

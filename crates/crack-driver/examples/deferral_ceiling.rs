@@ -24,53 +24,22 @@
 
 use std::collections::HashSet;
 
-use crack_driver::config::RunConfig;
-use crack_driver::model::Problem;
-use krylov_recycle::cholesky_updown::{UpdatableCholesky, UpdownParams, ordering::FillOrdering};
+mod common;
+
+use common::Tree;
 
 /// Margins m of the hot set λ_b ≤ m·λ*.
 const MARGINS: [f64; 5] = [1.0, 1.001, 1.01, 1.05, 1.2];
 
-/// The elimination tree of the factor's columns and the entries of each column.
-struct Tree {
-    parent: Vec<usize>,
-    entries: Vec<usize>,
-    total: usize,
-}
-
-impl Tree {
-    fn of(chol: &UpdatableCholesky) -> Self {
-        let (col_ptr, row_idx, _) = chol.factor_csc();
-        let n = col_ptr.len() - 1;
-        let entries: Vec<usize> = (0..n).map(|j| col_ptr[j + 1] - col_ptr[j]).collect();
-        // Rows are sorted with the diagonal first: the next row is the parent.
-        let parent = (0..n)
-            .map(|j| {
-                if entries[j] > 1 {
-                    row_idx[col_ptr[j] + 1]
-                } else {
-                    usize::MAX
-                }
-            })
-            .collect();
-        let total = entries.iter().sum();
-        Self {
-            parent,
-            entries,
-            total,
-        }
+/// Marks `column` and its ancestors with `tag`; returns the entries newly marked.
+fn mark_path(tree: &Tree, mut column: usize, tag: u32, marks: &mut [u32]) -> usize {
+    let mut added = 0;
+    while column != usize::MAX && marks[column] != tag {
+        marks[column] = tag;
+        added += tree.entries(column);
+        column = tree.parent[column];
     }
-
-    /// Marks `column` and its ancestors with `tag`; returns the entries newly marked.
-    fn mark_path(&self, mut column: usize, tag: u32, marks: &mut [u32]) -> usize {
-        let mut added = 0;
-        while column != usize::MAX && marks[column] != tag {
-            marks[column] = tag;
-            added += self.entries[column];
-            column = self.parent[column];
-        }
-        added
-    }
+    added
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -78,27 +47,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let usage = "usage: deferral_ceiling PROBLEM STEPS [CELLS, e.g. 20,20,20]";
     let name = args.get(1).ok_or(usage)?;
     let steps: usize = args.get(2).ok_or(usage)?.parse()?;
-    let mut config = RunConfig::builtin(name)?;
-    if let Some(cells) = args.get(3) {
-        let cells = cells
-            .split(',')
-            .map(str::parse)
-            .collect::<Result<Vec<u32>, _>>()?;
-        config.scale_cells(&cells)?;
-    }
     let with_loaded = std::env::var_os("WITH_LOADED").is_some();
-    let p = Problem::build(&config)?;
+    let p = common::problem(name, args.get(3))?;
     let bonds = p.lattice.bonds.len();
     let mut intact = vec![true; bonds];
     let k = p.stiffness(&intact);
     let f = p.load(&intact);
-    let params = UpdownParams {
-        ordering: FillOrdering::NestedDissection,
-        rollback: true,
-        threads: 2,
-        ..UpdownParams::default()
-    };
-    let mut chol = UpdatableCholesky::with_params(&k, params)?;
+    let mut chol = common::nested_factor(&k)?;
     let tree = Tree::of(&chol);
     let mut position = vec![0usize; k.nrows];
     for (i, &d) in chol.permutation().iter().enumerate() {
@@ -137,14 +92,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // changed, so the bound on a stale subtree does not cover them.
             if let Some(b) = previous {
                 for &d in &p.removal(b).dofs {
-                    hot_entries += tree.mark_path(position[d as usize], tag, &mut marks);
+                    hot_entries += mark_path(&tree, position[d as usize], tag, &mut marks);
                 }
             }
             for b in 0..bonds {
                 if factors[b] <= m * lambda || (with_loaded && intact[b] && loaded.contains(&b)) {
                     hot_bonds += 1;
                     for &d in &p.removal(b).dofs {
-                        hot_entries += tree.mark_path(position[d as usize], tag, &mut marks);
+                        hot_entries += mark_path(&tree, position[d as usize], tag, &mut marks);
                     }
                 }
             }
@@ -156,13 +111,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             eprintln!("{line}");
         }
         done += 1;
-        intact[weakest] = false;
-        previous = Some(weakest);
-        if chol.update(&p.removal(weakest)).is_err() {
-            intact[weakest] = true;
-            kept.push(weakest);
-            previous = None;
-        }
+        previous = common::break_or_keep(&mut chol, &p, &mut intact, &mut kept, weakest)
+            .then_some(weakest);
     }
     println!(
         "{name}: {done} steps ({} breaks refused for a fragment), nnz(L) {}, loaded bonds hot: {with_loaded}",

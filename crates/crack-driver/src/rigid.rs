@@ -37,9 +37,10 @@ fn motions(dim: usize) -> &'static [&'static str] {
     }
 }
 
-/// Value of motion `m` at local dof `dof` of a particle at `r = x − c` (rotations scaled by
-/// `1/scale`, so that every column has entries of order 1).
-fn value(dim: usize, m: usize, dof: u8, r: [f64; 3], scale: f64) -> f64 {
+/// Value of motion `m` (translations along x, y(, z), then rotations about z (2D) or x, y, z)
+/// at local dof `dof` of a particle at `r = x − c`, rotations scaled by `1/scale` (`1`:
+/// a turn of `ω` moves the particle by `ω × r` and turns it by `ω`).
+pub fn value(dim: usize, m: usize, dof: u8, r: [f64; 3], scale: f64) -> f64 {
     let dof = dof as usize;
     if dim == 2 {
         return match (m, dof) {
