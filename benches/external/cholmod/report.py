@@ -140,8 +140,9 @@ def main() -> int:
         "peak resident set. *Ratio* = solve total / ours' solve total with 2 threads "
         "(1 thread). *Residual*: max ‖f − Ku‖/‖f‖ over all systems recomputed by "
         "`check_solutions.py` from the written solutions (verification run), else "
-        "(own) the driver's own. *Load*: 1-minute load average before each round (min–max); the "
-        "machine has 2 cores and was shared with a 2-thread job throughout.",
+        "(own) the driver's own. *Load*: 1-minute load average before each round (min–max), "
+        "which counts the runs themselves (up to 2 threads each): a load well above 2 on "
+        "this 2-core machine means other work ran beside them.",
     ]
     lines += summary(raw, args.problems)
     for p in args.problems:
